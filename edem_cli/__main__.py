@@ -1,0 +1,3 @@
+from edem_cli.cli import main
+
+main()

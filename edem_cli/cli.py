@@ -1,0 +1,121 @@
+"""Command line: `edem run`, `edem check`, `edem info` (thin; no physics here).
+
+Exit codes: 0 done, 1 a validation benchmark failed, 2 bad input, 3 the simulation diverged,
+130 interrupted. Heavy modules (numpy, numba, h5py, pydantic) are imported inside the commands
+so that `edem --help` answers at once.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
+                  help="edem: discrete element simulation of charged, polarisable ellipsoids.")
+
+
+def _fail(message: str, code: int) -> None:
+    typer.echo(f"error: {message}", err=True)
+    raise typer.Exit(code)
+
+
+class _ProgressBar:
+    """A rich progress bar on stderr (steps, steps/s, ETA)."""
+
+    def __init__(self):
+        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
+                                   TimeRemainingColumn)
+
+        self.progress = Progress(TextColumn("stepping"), BarColumn(), MofNCompleteColumn(),
+                                 TextColumn("{task.fields[rate]} steps/s"), TextColumn("ETA"),
+                                 TimeRemainingColumn(), transient=True)
+        self.task = None
+        self.started = None
+
+    def __call__(self, done: int, total: int) -> None:
+        import time
+
+        if self.task is None:
+            self.progress.start()
+            self.task = self.progress.add_task("run", total=total, rate="-")
+            self.started = (time.perf_counter(), done)
+        elapsed = time.perf_counter() - self.started[0]
+        rate = (done - self.started[1]) / elapsed if elapsed > 0 else 0.0
+        self.progress.update(self.task, completed=done, rate=f"{rate:.4g}")
+
+    def close(self) -> None:
+        if self.task is not None:
+            self.progress.stop()
+
+
+@app.command()
+def run(case: Path = typer.Argument(..., help="Case file (TOML)."),
+        out: Optional[Path] = typer.Option(None, "--out", help="Run folder "
+                                           "(default runs/<name>)."),
+        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
+                                                 help="Override a case key, value parsed as "
+                                                 "TOML: --set time.steps=500 --set "
+                                                 "particle.0.charge=1e-15. Repeatable."),
+        resume: bool = typer.Option(False, "--resume", help="Continue the run in the folder "
+                                    "from its checkpoint, to the case's step count."),
+        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing run "
+                                       "folder."),
+        quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")) -> None:
+    """Simulate a case; write case.toml, trajectory.h5, checkpoint.h5 and log.txt."""
+    from edem_cli.errors import CaseError, SimulationDiverged
+    from edem_cli.runner import Interrupted, run as run_case
+
+    bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
+    try:
+        summary = run_case(case, out=out, overrides=set_ or [], resume=resume,
+                           overwrite=overwrite, progress=bar)
+    except CaseError as exc:
+        _fail(str(exc), 2)
+    except SimulationDiverged as exc:
+        _fail(str(exc), 3)
+    except Interrupted as exc:
+        _fail(str(exc), 130)
+    finally:
+        if bar is not None:
+            bar.close()
+    typer.echo(summary.line())
+
+
+@app.command()
+def check(case: Path = typer.Argument(..., help="Case file (TOML)."),
+          set_: Optional[List[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
+                                                   help="Override a case key (as for run).")
+          ) -> None:
+    """Validate a case; print the resolved case and derived quantities. Runs nothing."""
+    from edem_cli.errors import CaseError
+    from edem_cli.report import check_report
+
+    try:
+        typer.echo(check_report(case, set_ or []))
+    except CaseError as exc:
+        _fail(str(exc), 2)
+
+
+@app.command()
+def info(run_path: Path = typer.Argument(..., metavar="RUN",
+                                         help="Run folder or trajectory.h5 file.")) -> None:
+    """Summarise a run folder or trajectory file."""
+    from edem_cli.errors import CaseError
+    from edem_cli.report import info_report
+
+    try:
+        typer.echo(info_report(run_path))
+    except CaseError as exc:
+        _fail(str(exc), 2)
+
+
+def main() -> None:
+    """Console-script entry point; Ctrl-C outside the stepping loop exits 130 quietly."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        typer.echo("error: interrupted", err=True)
+        sys.exit(130)

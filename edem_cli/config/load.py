@@ -1,0 +1,188 @@
+"""Read a case file, apply `--set` overrides, validate, and explain every failure by key path.
+
+All failures raise CaseError with a message that names the key path (for example
+`particle[3].semi_axes[1]`), the offending value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import tomllib
+import typing
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+from pydantic import BaseModel, ValidationError
+
+from edem_cli.config.models import Case
+from edem_cli.errors import CaseError
+
+MAX_REPORTED_ERRORS = 6
+
+
+def parse_toml(text: str, source: str) -> dict:
+    """Parse TOML text; a syntax error becomes a CaseError with its line and column."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise CaseError(f"{source}: TOML syntax error: {exc}. Fix the file at that line and "
+                        "column (see https://toml.io for the syntax).") from None
+
+
+def read_case_data(path: Path) -> dict:
+    """Raw TOML data of a case file."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise CaseError(f"case file {str(path)!r} does not exist") from None
+    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
+        raise CaseError(f"case file {str(path)!r} cannot be read: {exc}") from None
+    return parse_toml(text, str(path))
+
+
+def parse_override_value(text: str) -> Any:
+    """An override value parsed as TOML (`3`, `1e-15`, `[0, 0, 1]`, `true`, `"x"`); anything
+    that is not valid TOML is taken as a bare string (`auto`, `my_run`)."""
+    try:
+        return tomllib.loads(f"value = {text}")["value"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def apply_overrides(data: dict, overrides: list[str]) -> dict:
+    """Return a copy of `data` with each `KEY=VALUE` applied; KEY is dotted, list entries are
+    addressed by index (`particle.0.charge`, `time.steps`, `wall.1.normal`)."""
+    data = copy.deepcopy(data)
+    for item in overrides:
+        key, sep, raw = item.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise CaseError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY, for example "
+                            "--set time.steps=500 or --set particle.0.charge=1e-15")
+        parts = key.split(".")
+        node: Any = data
+        for depth, part in enumerate(parts):
+            last = depth == len(parts) - 1
+            where = ".".join(parts[:depth]) or "the case"
+            if isinstance(node, list):
+                if not part.isdigit() or int(part) >= len(node):
+                    raise CaseError(f"--set {key}: {where} is a list of {len(node)} entries; "
+                                    f"use an index from 0 to {len(node) - 1}, not {part!r}")
+                index = int(part)
+                if last:
+                    node[index] = parse_override_value(raw)
+                else:
+                    node = node[index]
+            elif isinstance(node, dict):
+                if last:
+                    node[part] = parse_override_value(raw)
+                else:
+                    node = node.setdefault(part, {})
+            else:
+                raise CaseError(f"--set {key}: {where} is a value, not a table or list, so it "
+                                f"has no key {part!r}")
+    return data
+
+
+def _format_path(loc: tuple) -> str:
+    text = ""
+    for item in loc:
+        text += f"[{item}]" if isinstance(item, int) else (f".{item}" if text else str(item))
+    return text or "(top level)"
+
+
+def _data_path(data: Any, loc: tuple, error_type: str) -> tuple[tuple, Any]:
+    """Keep only the loc items that address the user's data (drop pydantic's union tags);
+    return the path and the value found there (None when missing)."""
+    path: list = []
+    node = data
+    for position, item in enumerate(loc):
+        if isinstance(node, dict) and item in node:
+            node = node[item]
+            path.append(item)
+        elif isinstance(node, list) and isinstance(item, int) and item < len(node):
+            node = node[item]
+            path.append(item)
+        elif position == len(loc) - 1 and error_type == "missing":
+            path.append(item)
+            node = None
+    return tuple(path), node
+
+
+def _unwrap_models(annotation: Any) -> list[type[BaseModel]]:
+    """Every pydantic model class reachable through Optional, Union, list and Annotated."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return [annotation]
+    found: list[type[BaseModel]] = []
+    for arg in typing.get_args(annotation):
+        found.extend(_unwrap_models(arg))
+    return found
+
+
+def _allowed_keys(parent_path: tuple) -> list[str]:
+    """Field names of the model(s) at `parent_path` in the Case schema."""
+    models: list[type[BaseModel]] = [Case]
+    for item in parent_path:
+        if isinstance(item, int):
+            continue
+        models = [sub for model in models if item in model.model_fields
+                  for sub in _unwrap_models(model.model_fields[item].annotation)]
+    return sorted({name for model in models for name in model.model_fields})
+
+
+def _describe(error: dict, data: dict) -> tuple[str, str]:
+    path, value = _data_path(data, error["loc"], error["type"])
+    key = _format_path(path)
+    message = error["msg"].removeprefix("Value error, ")
+    if error["type"] == "extra_forbidden":
+        allowed = _allowed_keys(path[:-1])
+        close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        return key, f"{key}: unknown key{hint} Allowed keys here: {', '.join(allowed)}"
+    if error["type"] == "missing":
+        return key, f"{key}: required key is missing"
+    if path == () or isinstance(value, dict):
+        return key, f"{key}: {message}"
+    return key, f"{key} = {value!r}: {message}"
+
+
+def format_validation_error(exc: ValidationError, data: dict, source: str) -> str:
+    """One paragraph per invalid key, union alternatives merged into one line."""
+    lines: dict[str, list[str]] = {}
+    for error in exc.errors():
+        key, line = _describe(error, data)
+        lines.setdefault(key, [])
+        if line not in lines[key]:
+            lines[key].append(line)
+    merged = []
+    for key, alternatives in lines.items():
+        first = alternatives[0]
+        rest = [alt.split(": ", 1)[-1] for alt in alternatives[1:]]
+        merged.append(first + "".join(f"; or {r}" for r in rest))
+    shown = merged[:MAX_REPORTED_ERRORS]
+    more = len(merged) - len(shown)
+    tail = f"\n  ... and {more} more" if more > 0 else ""
+    return f"{source}: invalid case:\n  " + "\n  ".join(shown) + tail
+
+
+def validate_case(data: dict, source: str) -> Case:
+    """Validate raw case data against the Case model."""
+    try:
+        return Case.model_validate(data)
+    except ValidationError as exc:
+        raise CaseError(format_validation_error(exc, data, source)) from None
+
+
+def load_case(path: Path, overrides: list[str] | None = None) -> tuple[Case, dict]:
+    """Case model and raw data (overrides applied) of a case file. A missing `name` defaults
+    to the file's stem."""
+    data = apply_overrides(read_case_data(path), overrides or [])
+    data.setdefault("name", path.stem)
+    return validate_case(data, str(path)), data
+
+
+def case_to_toml(case: Case) -> str:
+    """The resolved case (defaults filled in) as TOML; it loads back to an equal Case."""
+    return tomli_w.dumps(case.model_dump(mode="json", exclude_none=True))

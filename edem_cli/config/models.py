@@ -1,0 +1,267 @@
+"""Pydantic models of the case file (DESIGN.md, "Contracts: case file").
+
+Every model is strict (unknown keys are errors), frozen and in SI units. Physical ranges are
+enforced here so that nothing downstream has to re-check them: lengths, densities and moduli
+are positive, 0 <= nu < 0.5, relative permittivities are >= 1, every number is finite.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Literal, Union
+
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+
+RUN_NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+
+PositiveFloat = Annotated[float, Field(gt=0)]
+NonNegativeFloat = Annotated[float, Field(ge=0)]
+Vector3 = tuple[float, float, float]
+PositiveVector3 = tuple[PositiveFloat, PositiveFloat, PositiveFloat]
+RelativePermittivity = Annotated[float, Field(ge=1)]
+
+
+class Strict(BaseModel):
+    """Base: unknown keys rejected, immutable, no NaN or infinity anywhere."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Medium(Strict):
+    permittivity: RelativePermittivity = 1.0
+
+
+class FieldSection(Strict):
+    external: Vector3 = (0.0, 0.0, 0.0)
+    """Uniform external electric field, V/m."""
+    gravity: Vector3 = (0.0, 0.0, 0.0)
+    """Gravitational acceleration, m/s^2."""
+
+
+class Time(Strict):
+    dt: Union[PositiveFloat, Literal["auto"]] = "auto"
+    """Time step in s, or "auto" for a fraction of the Rayleigh time (see derived.py)."""
+    steps: Annotated[int, Field(ge=0)] | None = None
+    duration: NonNegativeFloat | None = None
+    """Simulated time in s; converted to ceil(duration/dt) steps. Give steps or duration."""
+    output_every: Annotated[int, Field(ge=1)] = 100
+    checkpoint_every: Annotated[int, Field(ge=1)] = 10000
+
+    @model_validator(mode="after")
+    def _one_length(self) -> "Time":
+        if (self.steps is None) == (self.duration is None):
+            raise ValueError("give exactly one of time.steps (a whole number >= 0) or "
+                             "time.duration (seconds >= 0)")
+        return self
+
+
+class Contact(Strict):
+    restitution: Annotated[float, Field(gt=0, le=1)] = 0.9
+    friction: NonNegativeFloat = 0.3
+    friction_model: Literal["spring", "sliding"] = "spring"
+    stiffness_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
+    """chi of the draft's Appendix B: contact modulus E_R = chi E."""
+    allow_initial_overlap: bool = False
+
+
+class Electrostatics(Strict):
+    enabled: bool = False
+    patches_per_unit_sphere: Annotated[int, Field(ge=20)] = 956
+    """Mesh resolution: triangle count on a sphere; other shapes scale with surface area."""
+    tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
+    backend: Literal["auto", "direct", "fmm"] = "auto"
+    update_every: Annotated[int, Field(ge=1)] = 1
+    write_surface_charge: bool = False
+
+
+class Material(Strict):
+    name: Annotated[str, Field(min_length=1)]
+    density: PositiveFloat
+    """kg/m^3."""
+    youngs_modulus: PositiveFloat
+    """Pa."""
+    poisson_ratio: Annotated[float, Field(ge=0, lt=0.5)]
+    permittivity: RelativePermittivity = 1.0
+
+
+def _normalised_quaternion(q: tuple[float, float, float, float]) -> tuple[float, ...]:
+    """Accept any quaternion that can be normalised; the builder normalises it."""
+    norm = math.sqrt(sum(c * c for c in q))
+    if not norm > 1e-12:
+        raise ValueError("a quaternion [x, y, z, w] must have non-zero length to be normalised")
+    return q
+
+
+class Particle(Strict):
+    material: str
+    semi_axes: PositiveVector3
+    """(a, b, c) in m, along the particle-frame x, y, z axes."""
+    position: Vector3
+    velocity: Vector3 = (0.0, 0.0, 0.0)
+    orientation: tuple[float, float, float, float] | None = None
+    """Quaternion [x, y, z, w] (scalar last), passive inertial-to-particle rotation."""
+    euler: Vector3 | None = None
+    """z-x-z Euler angles [phi, theta, psi] in rad (draft eq. 2.5)."""
+    angular_velocity: Vector3 = (0.0, 0.0, 0.0)
+    """Inertial frame, rad/s."""
+    charge: float = 0.0
+    """C."""
+
+    @field_validator("orientation")
+    @classmethod
+    def _normalisable(cls, q: tuple[float, float, float, float] | None):
+        return None if q is None else _normalised_quaternion(q)
+
+    @model_validator(mode="after")
+    def _one_orientation(self) -> "Particle":
+        if self.orientation is not None and self.euler is not None:
+            raise ValueError("give orientation (quaternion) or euler (angles), not both")
+        return self
+
+
+class Constant(Strict):
+    distribution: Literal["constant"]
+    value: float
+
+
+class Uniform(Strict):
+    distribution: Literal["uniform"]
+    min: float
+    max: float
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Uniform":
+        if not self.min <= self.max:
+            raise ValueError(f"min ({self.min}) must not exceed max ({self.max})")
+        return self
+
+
+class Normal(Strict):
+    distribution: Literal["normal"]
+    mean: float
+    std: NonNegativeFloat
+
+
+class LogNormal(Strict):
+    distribution: Literal["lognormal"]
+    median: PositiveFloat
+    sigma: NonNegativeFloat
+    """Standard deviation of ln(x)."""
+
+
+def _number_as_constant(value):
+    """A bare number in a distribution slot means a constant distribution."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return {"distribution": "constant", "value": value}
+    return value
+
+
+Distribution = Annotated[Union[Constant, Uniform, Normal, LogNormal],
+                         Field(discriminator="distribution")]
+ScalarOrDistribution = Annotated[Distribution, BeforeValidator(_number_as_constant)]
+
+
+class Region(Strict):
+    min: Vector3
+    max: Vector3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Region":
+        if not all(lo < hi for lo, hi in zip(self.min, self.max)):
+            raise ValueError(f"every component of min {list(self.min)} must be below max "
+                             f"{list(self.max)}")
+        return self
+
+
+class Population(Strict):
+    """N generated particles: bounding spheres placed without overlap inside `region`.
+
+    Shape: semi-axes a = s b, b, c = b / f with s = aspect_ratio >= 1, f = flatness >= 1 and
+    a b c = r^3, r = radius (the volume-equivalent radius, m).
+    """
+
+    count: Annotated[int, Field(ge=1)]
+    material: str
+    region: Region
+    seed: Annotated[int, Field(ge=0)] = 0
+    radius: ScalarOrDistribution
+    aspect_ratio: ScalarOrDistribution = Constant(distribution="constant", value=1.0)
+    flatness: ScalarOrDistribution = Constant(distribution="constant", value=1.0)
+    orientation: Literal["random", "aligned"] = "random"
+    charge: ScalarOrDistribution = Constant(distribution="constant", value=0.0)
+    """C per particle."""
+    velocity: Vector3 = (0.0, 0.0, 0.0)
+    max_attempts: Annotated[int, Field(ge=1)] = 1000
+    """Candidate positions tried per particle before giving up."""
+
+
+class Wall(Strict):
+    """Infinite plane; particles live on the side the normal points to."""
+
+    point: Vector3
+    normal: Vector3
+    material: str
+
+    @field_validator("normal")
+    @classmethod
+    def _nonzero(cls, n: Vector3) -> Vector3:
+        if not math.sqrt(sum(c * c for c in n)) > 1e-12:
+            raise ValueError("the wall normal must be a non-zero vector")
+        return n
+
+
+class Domain(Strict):
+    min: Vector3
+    max: Vector3
+    periodic: tuple[bool, bool, bool] = (False, False, False)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "Domain":
+        if not all(lo < hi for lo, hi in zip(self.min, self.max)):
+            raise ValueError(f"every component of min {list(self.min)} must be below max "
+                             f"{list(self.max)}")
+        return self
+
+
+class Case(Strict):
+    name: str
+    medium: Medium = Medium()
+    field: FieldSection = FieldSection()
+    time: Time
+    contact: Contact = Contact()
+    electrostatics: Electrostatics = Electrostatics()
+    material: list[Material] = Field(min_length=1)
+    particle: list[Particle] = []
+    population: list[Population] = []
+    wall: list[Wall] = []
+    domain: Domain | None = None
+
+    @field_validator("name")
+    @classmethod
+    def _plain_folder_name(cls, name: str) -> str:
+        if not RUN_NAME_PATTERN.match(name) or name in (".", ".."):
+            raise ValueError("the run name must be a plain folder name: letters, digits, '.', "
+                             "'_' and '-', starting with a letter or digit")
+        return name
+
+    @model_validator(mode="after")
+    def _cross_references(self) -> "Case":
+        names = [m.name for m in self.material]
+        duplicates = sorted({n for n in names if names.count(n) > 1})
+        if duplicates:
+            raise ValueError(f"material names must be unique; repeated: {duplicates}")
+        known = set(names)
+        for section in ("particle", "population", "wall"):
+            for index, item in enumerate(getattr(self, section)):
+                if item.material not in known:
+                    raise ValueError(f"{section}[{index}].material = {item.material!r} is not a "
+                                     f"defined material; defined: {sorted(known)}")
+        if not self.particle and not self.population:
+            raise ValueError("the case has no particles: add [[particle]] or [[population]]")
+        if (self.domain is not None and any(self.domain.periodic)
+                and self.electrostatics.enabled):
+            raise ValueError("electrostatics in a periodic domain is not supported yet: set "
+                             "electrostatics.enabled = false or domain.periodic = "
+                             "[false, false, false]")
+        return self

@@ -1,0 +1,122 @@
+"""The trajectory file `trajectory.h5` (DESIGN.md, "Contracts: trajectory file").
+
+Layout (SI units, float64): root attributes format, format_version, edem_version, case_toml,
+dt; particles/{semi_axes, mass, inertia, charge, permittivity, material}; frames/step (T,),
+frames/time (T,), frames/{position, velocity, angular_velocity, force_contact, force_electric,
+torque_contact, torque_electric} (T, N, 3), frames/quaternion (T, N, 4) and
+frames/energy/<name> (T,). Frames grow along T as the run proceeds.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from edem_cli import __version__
+from edem_cli.state import ParticleState
+
+FORMAT = "edem-trajectory"
+FORMAT_VERSION = 1
+ENERGY_NAMES = ("kinetic_translational", "kinetic_rotational", "elastic", "electrostatic",
+                "gravitational")
+STATIC_FIELDS = ("semi_axes", "mass", "inertia", "charge", "permittivity", "material")
+VECTOR_FIELDS = ("position", "velocity", "angular_velocity", "force_contact", "force_electric",
+                 "torque_contact", "torque_electric")
+
+
+def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
+    values = {name: getattr(state, name) for name in VECTOR_FIELDS if name != "angular_velocity"}
+    values["angular_velocity"] = state.angular_velocity_inertial()
+    values["quaternion"] = state.quaternion
+    return values
+
+
+class TrajectoryWriter:
+    """Appends frames to an open trajectory file."""
+
+    def __init__(self, file: h5py.File):
+        self.file = file
+        self.frames = file["frames"]
+
+    @classmethod
+    def create(cls, path: Path, state: ParticleState, dt: float,
+               case_toml: str) -> "TrajectoryWriter":
+        """A new, empty trajectory for the particles of `state`."""
+        file = h5py.File(path, "w")
+        file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
+                           "edem_version": __version__, "case_toml": case_toml, "dt": dt})
+        particles = file.create_group("particles")
+        for name in STATIC_FIELDS:
+            particles.create_dataset(name, data=getattr(state, name))
+        frames = file.create_group("frames")
+        n = state.count
+        for name, dtype in (("step", np.int64), ("time", np.float64)):
+            frames.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(256,))
+        for name in VECTOR_FIELDS:
+            frames.create_dataset(name, shape=(0, n, 3), maxshape=(None, n, 3),
+                                  dtype=np.float64, chunks=(1, n, 3))
+        frames.create_dataset("quaternion", shape=(0, n, 4), maxshape=(None, n, 4),
+                              dtype=np.float64, chunks=(1, n, 4))
+        energy = frames.create_group("energy")
+        for name in ENERGY_NAMES:
+            energy.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64,
+                                  chunks=(256,))
+        return cls(file)
+
+    @classmethod
+    def reopen(cls, path: Path, keep_through_step: int, output_every: int,
+               case_toml: str) -> "TrajectoryWriter":
+        """Reopen for a resumed run: keep frames up to `keep_through_step`, except an
+        off-cadence final frame at that step (an uninterrupted run would not have it)."""
+        file = h5py.File(path, "r+")
+        steps = file["frames/step"][:]
+        keep = (steps < keep_through_step) | (
+            (steps == keep_through_step) & (steps % output_every == 0))
+        count = int(np.count_nonzero(keep))
+        if count and not keep[:count].all():
+            file.close()
+            raise ValueError(f"{path}: frame steps are not increasing; cannot resume it")
+        writer = cls(file)
+        writer._resize(count)
+        file.attrs["case_toml"] = case_toml
+        return writer
+
+    def _resize(self, count: int) -> None:
+        for dataset in self._datasets():
+            dataset.resize(count, axis=0)
+
+    def _datasets(self):
+        yield self.frames["step"]
+        yield self.frames["time"]
+        yield self.frames["quaternion"]
+        for name in VECTOR_FIELDS:
+            yield self.frames[name]
+        for name in ENERGY_NAMES:
+            yield self.frames["energy"][name]
+
+    @property
+    def frame_count(self) -> int:
+        return self.frames["step"].shape[0]
+
+    @property
+    def last_step(self) -> int | None:
+        return int(self.frames["step"][-1]) if self.frame_count else None
+
+    def append(self, state: ParticleState, time: float, energies: dict[str, float]) -> None:
+        """Write the current state as the next frame."""
+        t = self.frame_count
+        self._resize(t + 1)
+        self.frames["step"][t] = state.step
+        self.frames["time"][t] = time
+        for name, value in _frame_values(state).items():
+            self.frames[name][t] = value
+        for name in ENERGY_NAMES:
+            self.frames["energy"][name][t] = energies[name]
+
+    def flush(self) -> None:
+        self.file.flush()
+
+    def close(self) -> None:
+        self.file.close()

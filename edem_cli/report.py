@@ -1,0 +1,98 @@
+"""Text reports of `edem check` (a case) and `edem info` (a run folder or trajectory)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from edem_cli.build import build
+from edem_cli.config.load import case_to_toml, load_case
+from edem_cli.errors import CaseError
+from edem_cli.io.trajectory import ENERGY_NAMES, FORMAT, VECTOR_FIELDS
+
+
+def _range(values: np.ndarray, unit: str) -> str:
+    lo, hi = float(values.min()), float(values.max())
+    return f"{lo:.4g} {unit}" if lo == hi else f"{lo:.4g} .. {hi:.4g} {unit}"
+
+
+def _bytes(count: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB"):
+        if count < 1024 or unit == "TiB":
+            return f"{count:.1f} {unit}"
+        count /= 1024
+
+
+def check_report(case_path: Path, overrides: list[str]) -> str:
+    """The resolved case (TOML) followed by derived quantities."""
+    case, _ = load_case(case_path, overrides)
+    state, sim = build(case)
+    n = state.count
+    frames = 1 + sim.steps // case.time.output_every + (
+        1 if sim.steps % case.time.output_every else 0)
+    per_frame = n * (3 * len(VECTOR_FIELDS) + 4) * 8 + 16 + 8 * len(ENERGY_NAMES)
+    state_bytes = sum(a.nbytes for a in state.arrays().values())
+    counts = np.bincount(state.material, minlength=len(case.material))
+    dt_source = "auto" if case.time.dt == "auto" else "given"
+    lines = [
+        "# resolved case", case_to_toml(case).rstrip(), "", "# derived quantities",
+        f"particles            {n} ("
+        + ", ".join(f"{m.name}: {c}" for m, c in zip(case.material, counts)) + ")",
+        f"mass                 {_range(state.mass, 'kg')} (total {state.mass.sum():.4g} kg)",
+        f"principal inertia    {_range(state.inertia, 'kg m^2')}",
+        f"semi-axes            {_range(state.semi_axes, 'm')}",
+        f"charge               {_range(state.charge, 'C')} (total {state.charge.sum():.4g} C)",
+        f"safe time step       {sim.safe_dt:.4g} s (1/20 of the Rayleigh time of the smallest "
+        "semi-axis)",
+        f"time step            {sim.dt:.4g} s ({dt_source})"
+        + ("  WARNING: above the safe time step" if sim.dt > sim.safe_dt else ""),
+        f"steps                {sim.steps} (simulated time {sim.steps * sim.dt:.4g} s)",
+        f"frames               {frames} (every {case.time.output_every} steps, plus step 0 "
+        "and the last)",
+        f"trajectory size      about {_bytes(frames * per_frame)}",
+        f"state memory         about {_bytes(state_bytes)}",
+        f"walls                {len(case.wall)}",
+        f"domain               "
+        + ("none" if case.domain is None else
+           f"{list(case.domain.min)} .. {list(case.domain.max)}, periodic "
+           f"{list(case.domain.periodic)}"),
+    ]
+    return "\n".join(lines)
+
+
+def info_report(path: Path) -> str:
+    """Summary of a run folder or a trajectory file."""
+    import h5py
+
+    trajectory = path / "trajectory.h5" if path.is_dir() else path
+    if not trajectory.is_file():
+        raise CaseError(f"{str(path)!r} is neither a run folder with a trajectory.h5 nor a "
+                        "trajectory file")
+    try:
+        file = h5py.File(trajectory, "r")
+    except OSError as exc:
+        raise CaseError(f"{str(trajectory)!r} cannot be read as HDF5: {exc}") from None
+    with file:
+        if file.attrs.get("format") != FORMAT:
+            raise CaseError(f"{str(trajectory)!r} is not an edem trajectory")
+        steps = file["frames/step"][:]
+        times = file["frames/time"][:]
+        n = file["particles/mass"].shape[0]
+        lines = [f"trajectory           {trajectory}",
+                 f"format               {FORMAT} v{file.attrs['format_version']}, written by "
+                 f"edem {file.attrs['edem_version']}",
+                 f"particles            {n} (total mass {file['particles/mass'][:].sum():.4g} kg)",
+                 f"time step            {float(file.attrs['dt']):.4g} s",
+                 f"frames               {len(steps)}"]
+        if len(steps):
+            lines.append(f"steps                {steps[0]} .. {steps[-1]} "
+                         f"(t = {times[0]:.4g} .. {times[-1]:.4g} s)")
+            for name in ENERGY_NAMES:
+                values = file[f"frames/energy/{name}"]
+                lines.append(f"energy {name:<21} {values[0]:.6g} -> {values[-1]:.6g} J")
+    checkpoint = trajectory.parent / "checkpoint.h5"
+    if checkpoint.is_file():
+        with h5py.File(checkpoint, "r") as file:
+            lines.append(f"checkpoint           step {int(file.attrs['step'])}")
+    return "\n".join(lines)

@@ -1,0 +1,245 @@
+"""`edem run`: run folder, writers, checkpoints, resume and interruption around the Stepper.
+
+Run folder (DESIGN.md, "Contracts: run folder"): case.toml (resolved case), trajectory.h5,
+checkpoint.h5, log.txt. Frames are written at step 0, every `output_every` steps and at the
+last step; checkpoints every `checkpoint_every` steps, at the end and on interruption.
+"""
+
+from __future__ import annotations
+
+import shutil
+import signal
+import time as clock
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from edem_cli import __version__
+from edem_cli.build import Simulation, build
+from edem_cli.config.load import case_to_toml, load_case, parse_toml
+from edem_cli.errors import CaseError, SimulationDiverged
+from edem_cli.io.checkpoint import read_checkpoint, write_checkpoint
+from edem_cli.io.trajectory import TrajectoryWriter
+from edem_cli.state import ParticleState
+from edem_cli.stepper import Stepper
+
+RUN_FILES = ("case.toml", "trajectory.h5", "checkpoint.h5", "log.txt")
+RESUMABLE_KEYS = ("steps", "duration")
+"""Keys of [time] that may change on --resume (to extend a run)."""
+
+
+class Interrupted(Exception):
+    """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
+
+    exit_code = 130
+
+
+@dataclass
+class RunSummary:
+    folder: Path
+    particles: int
+    first_step: int
+    last_step: int
+    dt: float
+    wall_seconds: float
+    frames: int
+
+    def line(self) -> str:
+        stepped = self.last_step - self.first_step
+        rate = stepped / self.wall_seconds if self.wall_seconds > 0 else float("inf")
+        return (f"done: {self.particles} particles, steps {self.first_step}->{self.last_step} "
+                f"(t = {self.last_step * self.dt:.6g} s) in {self.wall_seconds:.2f} s "
+                f"({rate:.4g} steps/s), {self.frames} frames in {self.folder}")
+
+
+ProgressCallback = Callable[[int, int], None]
+"""Called with (steps done, steps to do) now and then during the loop."""
+
+
+class RunLog:
+    """Appends time-stamped lines to log.txt."""
+
+    def __init__(self, path: Path):
+        self.handle = open(path, "a", encoding="utf-8")
+
+    def write(self, message: str) -> None:
+        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        self.handle.write(f"{stamp} {message}\n")
+        self.handle.flush()
+
+    def close(self) -> None:
+        self.handle.close()
+
+
+def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
+    keys = []
+    for key in sorted(set(old) | set(new)):
+        path = f"{prefix}{key}"
+        a, b = old.get(key), new.get(key)
+        if isinstance(a, dict) and isinstance(b, dict):
+            keys += _differences(a, b, path + ".")
+        elif a != b:
+            keys.append(path)
+    return keys
+
+
+def _check_resumable(stored_toml: str, case_toml: str) -> None:
+    stored, new = parse_toml(stored_toml, "checkpoint"), parse_toml(case_toml, "case")
+    for data in (stored, new):
+        for key in RESUMABLE_KEYS:
+            data.get("time", {}).pop(key, None)
+    changed = _differences(stored, new)
+    if changed:
+        raise CaseError(f"--resume: the case differs from the checkpointed run in "
+                        f"{', '.join(changed)}; only time.steps or time.duration may change. "
+                        "Start a new run (another --out, or --overwrite) for a changed case.")
+
+
+def _prepare_folder(folder: Path, resume: bool, overwrite: bool) -> None:
+    """Refuse to touch an existing run unless asked; runs before anything is written."""
+    if resume and overwrite:
+        raise CaseError("--resume and --overwrite exclude each other: resume continues the run "
+                        "in the folder, overwrite discards it")
+    if folder.exists() and not folder.is_dir():
+        raise CaseError(f"run folder {str(folder)!r} exists and is not a folder")
+    occupied = folder.is_dir() and any(folder.iterdir())
+    if resume and not (folder / "checkpoint.h5").is_file():
+        raise CaseError(f"--resume: {str(folder)!r} has no checkpoint.h5 to resume from; run "
+                        "without --resume to start the run")
+    if occupied and not resume and not overwrite:
+        raise CaseError(f"run folder {str(folder)!r} already exists; add --resume to continue "
+                        "it, --overwrite to replace it, or choose another folder with --out")
+
+
+def _assert_finite(state: ParticleState, sim: Simulation) -> None:
+    bad = ~state.is_finite()
+    if bad.any():
+        names = ", ".join(sim.labels[i] for i in np.flatnonzero(bad)[:5])
+        raise SimulationDiverged(
+            f"the simulation diverged at step {state.step}: non-finite state of {names}"
+            f"{' and others' if bad.sum() > 5 else ''}. The last checkpoint is kept; try a "
+            f"smaller time.dt (now {sim.dt:.3g} s, Rayleigh-based safe step "
+            f"{sim.safe_dt:.3g} s).")
+
+
+class _StopFlag:
+    """SIGINT/SIGTERM set a flag that the loop checks between steps."""
+
+    def __init__(self):
+        self.raised = False
+        self.previous = {}
+
+    def __enter__(self):
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self.previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, frame):
+        self.raised = True
+
+    def __exit__(self, *exc):
+        for sig, handler in self.previous.items():
+            signal.signal(sig, handler)
+
+
+def _frame_count(path: Path) -> int:
+    import h5py
+
+    with h5py.File(path, "r") as file:
+        return int(file["frames/step"].shape[0])
+
+
+def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = None,
+        resume: bool = False, overwrite: bool = False,
+        progress: ProgressCallback | None = None) -> RunSummary:
+    """Run (or resume) a case. Raises CaseError before touching any file on bad input,
+    SimulationDiverged (last checkpoint kept) and Interrupted (checkpoint written)."""
+    case, _ = load_case(case_path, overrides)
+    folder = out if out is not None else Path("runs") / case.name
+    _prepare_folder(folder, resume, overwrite)
+    case_toml = case_to_toml(case)
+    state, sim = build(case)
+    if resume:
+        checkpoint = read_checkpoint(folder / "checkpoint.h5")
+        _check_resumable(checkpoint.case_toml, case_toml)
+        if checkpoint.dt != sim.dt:
+            raise CaseError(f"--resume: the time step resolved to {sim.dt!r} s but the run used "
+                            f"{checkpoint.dt!r} s")
+        if sim.steps < checkpoint.state.step:
+            raise CaseError(f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
+                            f"{checkpoint.state.step}; give at least that many steps")
+        state = checkpoint.state
+        if state.step == sim.steps:
+            return RunSummary(folder=folder, particles=state.count, first_step=state.step,
+                              last_step=state.step, dt=sim.dt, wall_seconds=0.0,
+                              frames=_frame_count(folder / "trajectory.h5"))
+    elif folder.exists() and overwrite:
+        shutil.rmtree(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "case.toml").write_text(case_toml, encoding="utf-8")
+    log = RunLog(folder / "log.txt")
+    log.write(f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
+              f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
+              f"steps={state.step}->{sim.steps}")
+    stepper = Stepper(state, sim)
+    every_output = case.time.output_every
+    every_checkpoint = case.time.checkpoint_every
+    checkpoint_path = folder / "checkpoint.h5"
+    if resume:
+        writer = TrajectoryWriter.reopen(folder / "trajectory.h5", state.step, every_output,
+                                         case_toml)
+    else:
+        writer = TrajectoryWriter.create(folder / "trajectory.h5", state, sim.dt, case_toml)
+        stepper.evaluate_forces()
+        _assert_finite(state, sim)
+        writer.append(state, 0.0, stepper.energies())
+        write_checkpoint(checkpoint_path, state, sim.dt, case_toml)
+    first_step = state.step
+    started = clock.perf_counter()
+    last_report = started
+
+    def save() -> None:
+        writer.flush()
+        write_checkpoint(checkpoint_path, state, sim.dt, case_toml)
+
+    try:
+        with _StopFlag() as stop:
+            while state.step < sim.steps:
+                stepper.step()
+                if not (np.isfinite(state.position).all() and np.isfinite(state.velocity).all()):
+                    _assert_finite(state, sim)
+                if state.step % every_output == 0 or state.step == sim.steps:
+                    writer.append(state, state.step * sim.dt, stepper.energies())
+                if state.step % every_checkpoint == 0 and state.step < sim.steps:
+                    _assert_finite(state, sim)
+                    save()
+                    log.write(f"checkpoint at step {state.step}")
+                if stop.raised:
+                    _assert_finite(state, sim)
+                    save()
+                    log.write(f"interrupted at step {state.step}; checkpoint written")
+                    raise Interrupted(f"interrupted at step {state.step}; checkpoint written to "
+                                      f"{checkpoint_path}; continue with --resume")
+                now = clock.perf_counter()
+                if progress is not None and now - last_report > 0.1:
+                    progress(state.step - first_step, sim.steps - first_step)
+                    last_report = now
+        _assert_finite(state, sim)
+        save()
+    except SimulationDiverged as exc:
+        log.write(str(exc))
+        raise
+    finally:
+        frames = writer.frame_count
+        writer.close()
+    elapsed = clock.perf_counter() - started
+    if progress is not None:
+        progress(sim.steps - first_step, sim.steps - first_step)
+    summary = RunSummary(folder=folder, particles=state.count, first_step=first_step,
+                         last_step=state.step, dt=sim.dt, wall_seconds=elapsed, frames=frames)
+    log.write(summary.line())
+    log.close()
+    return summary

@@ -1,0 +1,59 @@
+"""The stage sequence of one time step. This docstring is the one place that fixes the order.
+
+Every force evaluation runs
+
+    detect -> contact -> electrostatics -> integrate
+
+and a step n -> n + 1 (velocity Verlet, kick-drift-kick) is
+
+    integrate.open_step    v += dt/2 a_n, Omega kicked by M_n; x, q drift over dt
+    detect                 touching pairs at the drifted positions
+    contact                contact forces and torques at step n + 1
+    electrostatics         electric forces and torques at step n + 1
+    integrate.close_step   v += dt/2 a_{n+1}, Omega kicked by M_{n+1}; step += 1
+
+Step 0 evaluates detect -> contact -> electrostatics once on the initial state, so that the
+first frame carries the initial forces. Writers run after a step, on their cadence (runner.py).
+"""
+
+from __future__ import annotations
+
+from edem_cli.build import Simulation
+from edem_cli.stages import integrate
+from edem_cli.stages.contact import apply_contact
+from edem_cli.stages.detect import detect
+from edem_cli.stages.electrostatics import apply_electrostatics
+from edem_cli.state import ParticleState
+
+
+class Stepper:
+    """Advances one ParticleState in place; keeps the potential energies of the last force
+    evaluation."""
+
+    def __init__(self, state: ParticleState, sim: Simulation):
+        self.state = state
+        self.sim = sim
+        self.elastic_energy = 0.0
+        self.electrostatic_energy = 0.0
+
+    def evaluate_forces(self) -> None:
+        """detect -> contact -> electrostatics at the current positions."""
+        contacts = detect(self.state, self.sim)
+        self.elastic_energy = apply_contact(self.state, self.sim, contacts)
+        self.electrostatic_energy = apply_electrostatics(self.state, self.sim)
+
+    def step(self) -> None:
+        """Advance by one time step."""
+        integrate.open_step(self.state, self.sim)
+        self.evaluate_forces()
+        integrate.close_step(self.state, self.sim)
+
+    def energies(self) -> dict[str, float]:
+        """Energies (J) of the current state, as written to frames/energy/<name>."""
+        return {
+            "kinetic_translational": self.state.kinetic_energy_translational(),
+            "kinetic_rotational": self.state.kinetic_energy_rotational(),
+            "elastic": self.elastic_energy,
+            "electrostatic": self.electrostatic_energy,
+            "gravitational": self.state.gravitational_energy(self.sim.gravity),
+        }
