@@ -20,6 +20,10 @@ from edem_cli.config.models import Case
 from edem_cli.errors import CaseError
 
 MAX_REPORTED_ERRORS = 6
+ALTERNATIVE_KEYS = {"steps": "duration", "duration": "steps", "orientation": "euler",
+                    "euler": "orientation"}
+"""Keys that exclude each other within one table: an override of one drops the other, so
+`--set time.steps=500` works on a case that gives time.duration."""
 
 
 def parse_toml(text: str, source: str) -> dict:
@@ -53,7 +57,8 @@ def parse_override_value(text: str) -> Any:
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
     """Return a copy of `data` with each `KEY=VALUE` applied; KEY is dotted, list entries are
-    addressed by index (`particle.0.charge`, `time.steps`, `wall.1.normal`)."""
+    addressed by index (`particle.0.charge`, `time.steps`, `wall.1.normal`). Setting one of
+    a pair of ALTERNATIVE_KEYS removes the other from the same table."""
     data = copy.deepcopy(data)
     for item in overrides:
         key, sep, raw = item.partition("=")
@@ -78,6 +83,7 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             elif isinstance(node, dict):
                 if last:
                     node[part] = parse_override_value(raw)
+                    node.pop(ALTERNATIVE_KEYS.get(part, ""), None)
                 else:
                     node = node.setdefault(part, {})
             else:
