@@ -10,6 +10,7 @@ from edem_cli import derived
 from edem_cli.config.models import Case, Constant, LogNormal, Normal, Uniform
 from edem_cli.errors import CaseError
 from edem_cli.kernels.cells import sphere_pairs
+from edem_cli.kernels.hertz import SLIDING, SPRING, damping_ratio
 from edem_cli.kernels.overlap import overlapping_pairs, wall_penetration
 from edem_cli.kernels.placement import place_spheres
 from edem_cli.kernels.quaternion import from_euler, rotation_matrices
@@ -40,6 +41,18 @@ class Simulation:
     periodic: np.ndarray
     labels: tuple[str, ...]
     """Where each particle came from: "particle[3]" or "population[0] #12"."""
+    e_star: np.ndarray
+    """(M, M) Pa: 1/E* = (1 - nu_m^2)/(chi E_m) + (1 - nu_n^2)/(chi E_n), chi the stiffness
+    scale."""
+    g_star: np.ndarray
+    """(M, M) Pa: 1/G* = (2 - nu_m)/G_m + (2 - nu_n)/G_n with G = chi E / (2 (1 + nu))."""
+    damping: float
+    """alpha(e) of PHYSICS.md section 4."""
+    friction: float
+    friction_model: int
+    electric_force_scale: float
+    """chi^(2/5) (draft eq. B6), applied to electrostatic forces when chi < 1."""
+    warnings: tuple[str, ...] = ()
 
 
 def _sample(spec, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -234,10 +247,28 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         _check_initial_overlaps(state, box, labels)
         _check_walls(state, walls, labels)
 
-    safe_dt = derived.safe_time_step(state.semi_axes, density, modulus, poisson)
+    chi = case.contact.stiffness_scale
+    e_star, g_star = derived.effective_moduli(
+        chi * np.array([m.youngs_modulus for m in case.material]),
+        np.array([m.poisson_ratio for m in case.material]))
+    impact = case.contact.impact_velocity or derived.impact_speed_estimate(
+        state.velocity, state.position, walls[0], np.asarray(case.field.gravity, float))
+    safe_dt = derived.safe_time_step(state.semi_axes, density, chi * modulus, poisson,
+                                     state.mass, e_star[np.ix_(material, material)].max(),
+                                     impact)
     dt = safe_dt if case.time.dt == "auto" else float(case.time.dt)
+    warnings = ()
+    if dt > safe_dt:
+        warnings = (f"time.dt = {dt:.4g} s is above the safe time step {safe_dt:.4g} s "
+                    "(Rayleigh and Hertz contact-time bounds); the run may be inaccurate or "
+                    "diverge",)
     steps = derived.step_count(case.time.steps, case.time.duration, dt)
-    sim = Simulation(case=case, dt=dt, steps=steps, safe_dt=safe_dt,
+    sim = Simulation(case=case, dt=dt, steps=steps, safe_dt=safe_dt, e_star=e_star,
+                     g_star=g_star, damping=float(damping_ratio(case.contact.restitution)),
+                     friction=case.contact.friction,
+                     friction_model=SPRING if case.contact.friction_model == "spring"
+                     else SLIDING,
+                     electric_force_scale=chi ** 0.4 if chi < 1.0 else 1.0, warnings=warnings,
                      gravity=np.asarray(case.field.gravity, float),
                      external_field=np.asarray(case.field.external, float),
                      wall_point=walls[0], wall_normal=walls[1], wall_material=walls[2],

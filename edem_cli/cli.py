@@ -71,7 +71,8 @@ def run(case: Path = typer.Argument(..., help="Case file (TOML)."),
     bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
     try:
         summary = run_case(case, out=out, overrides=set_ or [], resume=resume,
-                           overwrite=overwrite, progress=bar)
+                           overwrite=overwrite, progress=bar,
+                           warn=lambda text: typer.echo(f"warning: {text}", err=True))
     except CaseError as exc:
         _fail(str(exc), 2)
     except SimulationDiverged as exc:

@@ -7,7 +7,9 @@ import math
 import numpy as np
 
 RAYLEIGH_FRACTION = 1.0 / 20.0
-"""dt = "auto" takes this fraction of the Rayleigh time (PHYSICS.md section 4)."""
+"""dt = "auto" takes at most this fraction of the Rayleigh time (PHYSICS.md section 4) ..."""
+CONTACT_FRACTION = 1.0 / 50.0
+"""... and at most this fraction of the Hertz contact time at the largest impact speed."""
 
 
 def ellipsoid_mass(semi_axes: np.ndarray, density: np.ndarray) -> np.ndarray:
@@ -31,13 +33,57 @@ def rayleigh_time(smallest_semi_axis: float, density: float, youngs_modulus: flo
         0.1631 * poisson_ratio + 0.8766)
 
 
+def effective_moduli(youngs_modulus: np.ndarray,
+                     poisson_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Pair tables (M, M) of E* and G* (Pa) for M materials:
+    1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j (PHYSICS.md section 4);
+    1/G* = (2 - nu_i)/G_i + (2 - nu_j)/G_j with G = E / (2 (1 + nu)) (Mindlin)."""
+    e_term = (1.0 - poisson_ratio**2) / youngs_modulus
+    g_term = (2.0 - poisson_ratio) * 2.0 * (1.0 + poisson_ratio) / youngs_modulus
+    return (1.0 / (e_term[:, None] + e_term[None, :]),
+            1.0 / (g_term[:, None] + g_term[None, :]))
+
+
+def largest_mean_curvature(semi_axes: np.ndarray) -> np.ndarray:
+    """Mean curvature at the tip of the longest axis, a (b^2 + c^2) / (2 b^2 c^2) (1/m), the
+    largest on the surface; (N,) for semi_axes (N, 3)."""
+    s = np.sort(semi_axes, axis=1)[:, ::-1]
+    a, b, c = s[:, 0], s[:, 1], s[:, 2]
+    return a * (b**2 + c**2) / (2.0 * b**2 * c**2)
+
+
+def hertz_contact_time(m_star: float, r_star: float, e_star: float, speed: float) -> float:
+    """Elastic head-on contact duration 2.868 (m*^2 / (R* E*^2 v0))^(1/5) (s)."""
+    return 2.868 * (m_star**2 / (r_star * e_star**2 * speed)) ** 0.2
+
+
+def impact_speed_estimate(velocity: np.ndarray, position: np.ndarray,
+                          wall_point: np.ndarray, gravity: np.ndarray) -> float:
+    """2 max |v| + sqrt(2 |g| H) (m/s), H the extent of particles and walls along g."""
+    speed = 2.0 * float(np.sqrt((velocity**2).sum(axis=1)).max()) if len(velocity) else 0.0
+    g = float(np.linalg.norm(gravity))
+    if g > 0.0:
+        points = np.concatenate([position, wall_point]) @ (gravity / g)
+        speed += float(np.sqrt(2.0 * g * (points.max() - points.min())))
+    return speed
+
+
 def safe_time_step(semi_axes: np.ndarray, density: np.ndarray, youngs_modulus: np.ndarray,
-                   poisson_ratio: np.ndarray) -> float:
-    """Smallest RAYLEIGH_FRACTION x Rayleigh time over all particles (s)."""
+                   poisson_ratio: np.ndarray, mass: np.ndarray | None = None,
+                   e_star_max: float = 0.0, impact_speed: float = 0.0) -> float:
+    """min(RAYLEIGH_FRACTION x the smallest Rayleigh time, CONTACT_FRACTION x the shortest
+    Hertz contact time at `impact_speed`) (s). The contact time takes the worst pair: the
+    smallest reduced mass m_min/2, R* = 1/(2 H_max) and the stiffest E*. Without an impact
+    speed only the Rayleigh bound applies."""
     shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     times = np.pi * semi_axes.min(axis=1) * np.sqrt(density / shear) / (
         0.1631 * poisson_ratio + 0.8766)
-    return float(RAYLEIGH_FRACTION * times.min())
+    dt = RAYLEIGH_FRACTION * float(times.min())
+    if impact_speed > 0.0:
+        r_star = 1.0 / (2.0 * float(largest_mean_curvature(semi_axes).max()))
+        contact = hertz_contact_time(0.5 * float(mass.min()), r_star, e_star_max, impact_speed)
+        dt = min(dt, CONTACT_FRACTION * contact)
+    return dt
 
 
 def step_count(steps: int | None, duration: float | None, dt: float) -> int:

@@ -24,6 +24,7 @@ from edem_cli.errors import CaseError, SimulationDiverged
 from edem_cli.io.checkpoint import read_checkpoint, write_checkpoint
 from edem_cli.io.trajectory import TrajectoryWriter
 from edem_cli.state import ParticleState
+from edem_cli.stages.detect import ContactList
 from edem_cli.stepper import Stepper
 
 RUN_FILES = ("case.toml", "trajectory.h5", "checkpoint.h5", "log.txt")
@@ -154,9 +155,19 @@ def _frame_count(path: Path) -> int:
 
 def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = None,
         resume: bool = False, overwrite: bool = False,
-        progress: ProgressCallback | None = None) -> RunSummary:
+        progress: ProgressCallback | None = None,
+        warn: Callable[[str], None] | None = None) -> RunSummary:
     """Run (or resume) a case. Raises CaseError before touching any file on bad input,
-    SimulationDiverged (last checkpoint kept) and Interrupted (checkpoint written)."""
+    SimulationDiverged (last checkpoint kept) and Interrupted (checkpoint written).
+    Floating-point overflow is not warned about: a non-finite state is reported as
+    divergence instead."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _run(case_path, out, overrides, resume, overwrite, progress, warn)
+
+
+def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume: bool,
+         overwrite: bool, progress: ProgressCallback | None,
+         warn: Callable[[str], None] | None) -> RunSummary:
     case, _ = load_case(case_path, overrides)
     folder = out if out is not None else Path("runs") / case.name
     _prepare_folder(folder, resume, overwrite)
@@ -172,19 +183,26 @@ def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = 
             raise CaseError(f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
                             f"{checkpoint.state.step}; give at least that many steps")
         state = checkpoint.state
+        contacts = ContactList.from_arrays(checkpoint.contacts)
         if state.step == sim.steps:
             return RunSummary(folder=folder, particles=state.count, first_step=state.step,
                               last_step=state.step, dt=sim.dt, wall_seconds=0.0,
                               frames=_frame_count(folder / "trajectory.h5"))
-    elif folder.exists() and overwrite:
-        shutil.rmtree(folder)
+    else:
+        contacts = None
+        if folder.exists() and overwrite:
+            shutil.rmtree(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "case.toml").write_text(case_toml, encoding="utf-8")
     log = RunLog(folder / "log.txt")
     log.write(f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
               f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
               f"steps={state.step}->{sim.steps}")
-    stepper = Stepper(state, sim)
+    stepper = Stepper(state, sim, contacts)
+    for warning in sim.warnings:
+        log.write(f"warning: {warning}")
+        if warn is not None:
+            warn(warning)
     every_output = case.time.output_every
     every_checkpoint = case.time.checkpoint_every
     checkpoint_path = folder / "checkpoint.h5"
@@ -196,14 +214,14 @@ def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = 
         stepper.evaluate_forces()
         _assert_finite(state, sim)
         writer.append(state, 0.0, stepper.energies())
-        write_checkpoint(checkpoint_path, state, sim.dt, case_toml)
+        write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt, case_toml)
     first_step = state.step
     started = clock.perf_counter()
     last_report = started
 
     def save() -> None:
         writer.flush()
-        write_checkpoint(checkpoint_path, state, sim.dt, case_toml)
+        write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt, case_toml)
 
     try:
         with _StopFlag() as stop:

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from edem_cli.kernels.quaternion import rotation_matrices
+from edem_cli.kernels.quaternion import rotation_matrices, to_inertial
 
 
 @dataclass
@@ -65,7 +65,7 @@ class ParticleState:
 
     def angular_velocity_inertial(self) -> np.ndarray:
         """omega_in = R^T Omega (N, 3) rad/s."""
-        return np.einsum("nki,nk->ni", self.rotation_matrices(), self.omega_body)
+        return to_inertial(self.quaternion, self.omega_body)
 
     def kinetic_energy_translational(self) -> float:
         """sum m |v|^2 / 2 (J)."""

@@ -7,8 +7,8 @@ Every force evaluation runs
 and a step n -> n + 1 (velocity Verlet, kick-drift-kick) is
 
     integrate.open_step    v += dt/2 a_n, Omega kicked by M_n; x, q drift over dt
-    detect                 touching pairs at the drifted positions
-    contact                contact forces and torques at step n + 1
+    detect                 candidate pairs (Verlet list, rebuilt when needed)
+    contact                exact overlap test, contact geometry, forces and torques
     electrostatics         electric forces and torques at step n + 1
     integrate.close_step   v += dt/2 a_{n+1}, Omega kicked by M_{n+1}; step += 1
 
@@ -21,7 +21,7 @@ from __future__ import annotations
 from edem_cli.build import Simulation
 from edem_cli.stages import integrate
 from edem_cli.stages.contact import apply_contact
-from edem_cli.stages.detect import detect
+from edem_cli.stages.detect import ContactList, detect
 from edem_cli.stages.electrostatics import apply_electrostatics
 from edem_cli.state import ParticleState
 
@@ -30,15 +30,18 @@ class Stepper:
     """Advances one ParticleState in place; keeps the potential energies of the last force
     evaluation."""
 
-    def __init__(self, state: ParticleState, sim: Simulation):
+    def __init__(self, state: ParticleState, sim: Simulation,
+                 contacts: ContactList | None = None):
         self.state = state
         self.sim = sim
+        self.contacts = contacts if contacts is not None else ContactList.empty(
+            state.count, sim.wall_point.shape[0])
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
 
     def evaluate_forces(self) -> None:
         """detect -> contact -> electrostatics at the current positions."""
-        contacts = detect(self.state, self.sim)
+        contacts = detect(self.state, self.sim, self.contacts)
         self.elastic_energy = apply_contact(self.state, self.sim, contacts)
         self.electrostatic_energy = apply_electrostatics(self.state, self.sim)
 

@@ -63,6 +63,9 @@ class Contact(Strict):
     stiffness_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
     """chi of the draft's Appendix B: contact modulus E_R = chi E."""
     allow_initial_overlap: bool = False
+    impact_velocity: PositiveFloat | None = None
+    """Largest expected impact speed (m/s) for dt = "auto"; estimated from the initial
+    velocities and the free fall across the system when not given."""
 
 
 class Electrostatics(Strict):

@@ -1,6 +1,7 @@
 """Checkpoints: the complete state needed to continue a run bit for bit (DESIGN.md rule 5).
 
-`checkpoint.h5` holds every array of the ParticleState, the step, dt and the resolved case.
+`checkpoint.h5` holds every array of the ParticleState, the contact list with its history,
+the step, dt and the resolved case.
 It is written to a temporary file in the same folder and moved into place with os.replace, so
 a reader only ever sees a complete checkpoint.
 """
@@ -24,13 +25,16 @@ FORMAT_VERSION = 1
 @dataclass
 class Checkpoint:
     state: ParticleState
+    contacts: dict[str, np.ndarray]
+    """The contact list's arrays (stages.detect.ContactList.arrays)."""
     dt: float
     case_toml: str
     edem_version: str
 
 
-def write_checkpoint(path: Path, state: ParticleState, dt: float, case_toml: str) -> None:
-    """Atomically write `state` to `path`."""
+def write_checkpoint(path: Path, state: ParticleState, contacts: dict[str, np.ndarray],
+                     dt: float, case_toml: str) -> None:
+    """Atomically write `state` and the contact arrays to `path`."""
     temporary = path.with_name(path.name + ".tmp")
     with h5py.File(temporary, "w") as file:
         file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
@@ -38,6 +42,9 @@ def write_checkpoint(path: Path, state: ParticleState, dt: float, case_toml: str
                            "case_toml": case_toml})
         group = file.create_group("state")
         for name, array in state.arrays().items():
+            group.create_dataset(name, data=array)
+        group = file.create_group("contacts")
+        for name, array in contacts.items():
             group.create_dataset(name, data=array)
     with open(temporary, "rb+") as handle:
         os.fsync(handle.fileno())
@@ -54,6 +61,7 @@ def read_checkpoint(path: Path) -> Checkpoint:
                              f"{file.attrs['format_version']}; this edem reads {FORMAT_VERSION}")
         arrays = {name: np.asarray(dataset[()]) for name, dataset in file["state"].items()}
         state = ParticleState(**arrays, step=int(file.attrs["step"]))
-        return Checkpoint(state=state, dt=float(file.attrs["dt"]),
+        contacts = {name: np.asarray(dataset[()]) for name, dataset in file["contacts"].items()}
+        return Checkpoint(state=state, contacts=contacts, dt=float(file.attrs["dt"]),
                           case_toml=str(file.attrs["case_toml"]),
                           edem_version=str(file.attrs["edem_version"]))

@@ -26,6 +26,18 @@ def rotation_matrix(q):
     return r
 
 
+@njit(cache=True, inline="always")
+def rotation_rows(q):
+    """Rows of the passive rotation R(q) (draft eq. 2.4) as a 9-tuple, row-major."""
+    e1, e2, e3, eta = q[0], q[1], q[2], q[3]
+    return (1.0 - 2.0 * (e2 * e2 + e3 * e3), 2.0 * (e1 * e2 + e3 * eta),
+            2.0 * (e1 * e3 - e2 * eta),
+            2.0 * (e2 * e1 - e3 * eta), 1.0 - 2.0 * (e3 * e3 + e1 * e1),
+            2.0 * (e2 * e3 + e1 * eta),
+            2.0 * (e3 * e1 + e2 * eta), 2.0 * (e3 * e2 - e1 * eta),
+            1.0 - 2.0 * (e1 * e1 + e2 * e2))
+
+
 @njit(cache=True)
 def multiply(p, q):
     """Hamilton product p * q of (x, y, z, w) quaternions."""
@@ -86,4 +98,16 @@ def rotation_matrices(quaternions):
     out = np.empty((quaternions.shape[0], 3, 3))
     for n in range(quaternions.shape[0]):
         out[n] = rotation_matrix(quaternions[n])
+    return out
+
+
+@njit(cache=True)
+def to_inertial(quaternions, body_vectors):
+    """R(q)^T v for each row: body-frame vectors (N, 3) to the inertial frame."""
+    out = np.empty_like(body_vectors)
+    for n in range(quaternions.shape[0]):
+        r = rotation_rows(quaternions[n])
+        for k in range(3):
+            out[n, k] = (r[k] * body_vectors[n, 0] + r[3 + k] * body_vectors[n, 1]
+                         + r[6 + k] * body_vectors[n, 2])
     return out

@@ -1,18 +1,87 @@
-"""Contact stage: forces and torques of the touching pairs found by the detect stage.
+"""Contact stage: Hertz-damping-friction forces and torques of touching pairs and walls.
 
-With no contact model yet the contact forces are zero; the stage still owns
-state.force_contact and state.torque_contact and returns the elastic energy (J).
+For each candidate pair of the detect stage's list, kernels.contact_pairs.pair_forces runs
+the exact separation test, finds the contact points, normal, overlap and mean curvatures
+(kernels.ellipsoid_pair) and the force law (kernels.hertz); gather sums them per particle in
+list order. Walls are exact ellipsoid-plane contacts. A pathological overlap (a centre inside
+the other body) or an overlap beyond MAX_OVERLAP_FRACTION of the smaller semi-axis stops
+the run as diverged.
 """
 
 from __future__ import annotations
 
+import numpy as np
+
 from edem_cli.build import Simulation
+from edem_cli.errors import SimulationDiverged
+from edem_cli.kernels.contact_pairs import gather, pair_forces, wall_forces
+from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
+from edem_cli.kernels.quaternion import to_inertial
 from edem_cli.stages.detect import ContactList
 from edem_cli.state import ParticleState
 
+MAX_OVERLAP_FRACTION = 0.3
+
+
+def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiverged:
+    return SimulationDiverged(
+        f"the simulation diverged at step {state.step + 1}: {what}. The last checkpoint is "
+        f"kept; try a smaller time.dt (now {sim.dt:.3g} s; the safe estimate is "
+        f"{sim.safe_dt:.3g} s, and time.dt = \"auto\" uses it).")
+
 
 def apply_contact(state: ParticleState, sim: Simulation, contacts: ContactList) -> float:
-    """Set contact forces (N) and torques (N m) for `contacts`; return the elastic energy."""
-    state.force_contact[:] = 0.0
-    state.torque_contact[:] = 0.0
-    return 0.0
+    """Set state.force_contact (N) and state.torque_contact (N m) for the current positions
+    and velocities; update the contact history; return the elastic energy (J)."""
+    omega_in = to_inertial(state.quaternion, state.omega_body)
+    pairs = contacts.pairs
+    count = len(pairs)
+    force = np.empty((count, 3))
+    arm_i = np.zeros((count, 3))
+    arm_j = np.zeros((count, 3))
+    energy = np.empty(count)
+    overlap = np.empty(count)
+    status = np.empty(count, dtype=np.int64)
+    bounding = state.semi_axes.max(axis=1)
+    is_sphere = state.semi_axes.min(axis=1) == bounding
+    box = np.where(sim.periodic, sim.box_length, 1.0)
+    pair_forces(pairs, state.position, state.quaternion, state.velocity, omega_in,
+                state.semi_axes, bounding, is_sphere, state.mass, state.material, sim.e_star,
+                sim.g_star, box, sim.periodic, sim.damping, sim.friction, sim.dt,
+                sim.friction_model, contacts.tau1, contacts.tau2, contacts.history, force,
+                arm_i, arm_j, energy, overlap, status)
+    gather(contacts.start_i, contacts.order_i, contacts.start_j, contacts.order_j, force,
+           arm_i, arm_j, state.force_contact, state.torque_contact)
+    wall_energy = np.zeros(state.count)
+    wall_depth = np.zeros(state.count)
+    if sim.wall_point.shape[0]:
+        wall_forces(state.position, state.quaternion, state.velocity, omega_in,
+                    state.semi_axes, state.mass, state.material, sim.wall_point,
+                    sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, sim.damping,
+                    sim.friction, sim.dt, sim.friction_model, contacts.wall_history,
+                    state.force_contact, state.torque_contact, wall_energy, wall_depth)
+    _check_overlaps(state, sim, pairs, overlap, status, wall_depth)
+    return float(energy.sum() + wall_energy.sum())
+
+
+def _check_overlaps(state: ParticleState, sim: Simulation, pairs: np.ndarray,
+                    overlap: np.ndarray, status: np.ndarray, wall_depth: np.ndarray) -> None:
+    if count := int((status == PATHOLOGICAL).sum()):
+        i, j = pairs[int(np.argmax(status == PATHOLOGICAL))]
+        raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap so deeply "
+                        f"that a centre lies inside the other body ({count} such pair(s))")
+    smallest = state.semi_axes.min(axis=1)
+    if len(pairs):
+        limit = MAX_OVERLAP_FRACTION * np.minimum(smallest[pairs[:, 0]], smallest[pairs[:, 1]])
+        deep = overlap > limit
+        if deep.any():
+            p = int(np.argmax(overlap / limit))
+            i, j = pairs[p]
+            raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap by "
+                            f"{overlap[p]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of the "
+                            "smaller semi-axis")
+    deep_wall = wall_depth > MAX_OVERLAP_FRACTION * smallest
+    if deep_wall.any():
+        i = int(np.argmax(wall_depth / smallest))
+        raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by {wall_depth[i]:.3g} "
+                        f"m, more than {MAX_OVERLAP_FRACTION:g} of its smallest semi-axis")

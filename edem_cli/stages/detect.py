@@ -1,27 +1,116 @@
-"""Detect stage: which pairs of bodies (and bodies and walls) touch.
+"""Detect stage: the broad phase, a Verlet list of bounding-sphere pairs with persistent
+contact history.
 
-Contact mechanics lands with the contact-mechanics issue: until then no pair interacts, and
-the stage reports an empty contact list of the shape the contact stage consumes.
+The list holds every pair whose bounding spheres (radius = largest semi-axis) come within
+`skin` of each other; it is rebuilt by the cell list of kernels.cells (linear in N) only when
+some particle has moved more than skin/2 since the last build, so any pair that can touch is
+in it. Pairs are sorted by (i, j); a rebuild carries each surviving pair's history (level-
+surface parameters tau1, tau2 for warm starts, tangential spring xi) over by key. The exact
+separation test and the contact geometry run per pair in the contact stage's kernel, which
+shares one root solve between them (kernels.ellipsoid_pair).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from edem_cli.build import Simulation
+from edem_cli.kernels.cells import sphere_pairs
 from edem_cli.state import ParticleState
+
+SKIN_FRACTION = 0.1
+"""Verlet skin as a fraction of the largest bounding radius."""
 
 
 @dataclass
 class ContactList:
-    """Touching pairs: particle_pairs (P, 2) with i < j, wall_pairs (Q, 2) as (particle, wall)."""
+    """Candidate pairs and the contact history that persists between steps.
 
-    particle_pairs: np.ndarray = field(default_factory=lambda: np.empty((0, 2), np.int64))
-    wall_pairs: np.ndarray = field(default_factory=lambda: np.empty((0, 2), np.int64))
+    pairs (P, 2) int64, i < j, sorted; tau1, tau2 (P,) warm starts; history (P, 3) m;
+    wall_history (N, W, 3) m; reference (N, 3) m: positions at the last rebuild.
+    CSR views (start_i, order_i, start_j, order_j) list each particle's pairs in list order."""
+
+    pairs: np.ndarray
+    tau1: np.ndarray
+    tau2: np.ndarray
+    history: np.ndarray
+    wall_history: np.ndarray
+    reference: np.ndarray
+    rebuilds: int = 0
+
+    @classmethod
+    def empty(cls, particles: int, walls: int) -> "ContactList":
+        contacts = cls(pairs=np.empty((0, 2), np.int64), tau1=np.empty(0), tau2=np.empty(0),
+                       history=np.empty((0, 3)), wall_history=np.zeros((particles, walls, 3)),
+                       reference=np.full((particles, 3), np.nan))
+        contacts.index()
+        return contacts
+
+    def index(self) -> None:
+        """Build the CSR views of the pair list."""
+        n = self.reference.shape[0]
+        self.start_i = np.searchsorted(self.pairs[:, 0], np.arange(n + 1)).astype(np.int64)
+        self.order_i = np.arange(len(self.pairs), dtype=np.int64)
+        self.order_j = np.argsort(self.pairs[:, 1], kind="stable").astype(np.int64)
+        self.start_j = np.searchsorted(self.pairs[self.order_j, 1],
+                                       np.arange(n + 1)).astype(np.int64)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """What a checkpoint must hold to continue bit for bit."""
+        return {"pairs": self.pairs, "tau1": self.tau1, "tau2": self.tau2,
+                "history": self.history, "wall_history": self.wall_history,
+                "reference": self.reference,
+                "rebuilds": np.array(self.rebuilds, dtype=np.int64)}
+
+    @classmethod
+    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "ContactList":
+        rebuilds = int(arrays.pop("rebuilds"))
+        contacts = cls(**arrays, rebuilds=rebuilds)
+        contacts.index()
+        return contacts
 
 
-def detect(state: ParticleState, sim: Simulation) -> ContactList:
-    """Contact list at the current positions (empty: no contact model yet)."""
-    return ContactList()
+def _wrap_periodic(state: ParticleState, sim: Simulation) -> None:
+    if sim.periodic.any():
+        axes = sim.periodic
+        shifted = state.position[:, axes] - sim.box_min[axes]
+        state.position[:, axes] = sim.box_min[axes] + np.mod(shifted, sim.box_length[axes])
+
+
+def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> None:
+    _wrap_periodic(state, sim)
+    bounding = state.semi_axes.max(axis=1)
+    skin = SKIN_FRACTION * bounding.max()
+    box = np.where(sim.periodic, sim.box_length, 1.0)
+    pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic)
+    n = state.count
+    keys = pairs[:, 0] * n + pairs[:, 1]
+    order = np.argsort(keys, kind="stable")
+    pairs, keys = pairs[order], keys[order]
+    old_keys = contacts.pairs[:, 0] * n + contacts.pairs[:, 1]
+    where = np.searchsorted(old_keys, keys)
+    found = where < len(old_keys)
+    found[found] = old_keys[where[found]] == keys[found]
+    tau1, tau2 = np.zeros(len(pairs)), np.zeros(len(pairs))
+    history = np.zeros((len(pairs), 3))
+    tau1[found] = contacts.tau1[where[found]]
+    tau2[found] = contacts.tau2[where[found]]
+    history[found] = contacts.history[where[found]]
+    contacts.pairs, contacts.tau1, contacts.tau2, contacts.history = pairs, tau1, tau2, history
+    contacts.reference = state.position.copy()
+    contacts.rebuilds += 1
+    contacts.index()
+
+
+def detect(state: ParticleState, sim: Simulation, contacts: ContactList) -> ContactList:
+    """Bring the candidate list up to date with the current positions (in place)."""
+    skin = SKIN_FRACTION * state.semi_axes.max()
+    moved = state.position - contacts.reference
+    if sim.periodic.any():
+        moved -= np.where(sim.periodic, sim.box_length, 0.0) * np.round(
+            moved / np.where(sim.periodic, sim.box_length, 1.0))
+    if not np.all(np.einsum("ij,ij->i", moved, moved) <= (0.5 * skin) ** 2):
+        _rebuild(state, sim, contacts)
+    return contacts

@@ -1,0 +1,83 @@
+"""Hertz normal force with damping, and regularised Coulomb friction (PHYSICS.md section 4).
+
+Normal (overlap delta > 0, unit normal n from body i to body j, v_n = (v_C,i - v_C,j) . n,
+positive when approaching):
+    F_ne = (4/3) E* sqrt(R*) delta^(3/2),     k_N = (4/3) E* sqrt(R* delta)  (secant)
+    F_nd = eta_N v_n,                          eta_N = alpha sqrt(m* k_N)
+    F_i  = -(F_ne + F_nd) n + F_t,             F_j = -F_i
+with alpha = -sqrt(5) ln e / sqrt(pi^2 + ln^2 e), for which the restitution of a head-on
+Hertz collision is exactly e (attractive normal forces at the end of contact are NOT clipped:
+clipping would change e).
+
+Tangential, "spring" model (Mindlin stiffness, history capped by Coulomb):
+    k_t = 8 G* sqrt(R* delta), eta_t = alpha sqrt((2/3) m* k_t),
+    xi <- xi projected on the tangent plane (length kept) + v_t dt,
+    F_t = -k_t xi - eta_t v_t, and if |F_t| > mu |F_n|: F_t scaled to mu |F_n|,
+    xi = -(F_t + eta_t v_t) / k_t.
+"sliding" model (the draft's eq. 2.36, regularised at small slip):
+    F_t = -min(mu |F_n|, sqrt(m* k_t) |v_t|) v_t / |v_t|.
+Units: m, m/s, Pa, kg, N.
+"""
+
+import numpy as np
+from numba import njit
+
+SPRING = 0
+SLIDING = 1
+
+
+@njit(cache=True)
+def damping_ratio(restitution):
+    """alpha(e) = -sqrt(5) ln e / sqrt(pi^2 + ln^2 e) (dimensionless)."""
+    log_e = np.log(restitution)
+    return -np.sqrt(5.0) * log_e / np.sqrt(np.pi * np.pi + log_e * log_e)
+
+
+@njit(cache=True, inline="always")
+def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu, dt, model):
+    """Force on body i (3-tuple), the updated tangential history (3-tuple) and the elastic
+    energy (8/15) E* sqrt(R*) delta^(5/2) + k_t |xi|^2 / 2 (J) of one contact.
+
+    delta m; n unit 3-tuple from i to j; v_rel = v_C,i - v_C,j (m/s); xi tangential spring
+    displacement (m); r_star m; e_star, g_star Pa; m_star kg; dt s; model SPRING or SLIDING."""
+    root = np.sqrt(r_star * delta)
+    k_n = 4.0 / 3.0 * e_star * root
+    v_n = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
+    f_n = k_n * delta + alpha * np.sqrt(m_star * k_n) * v_n
+    vt0, vt1, vt2 = v_rel[0] - v_n * n[0], v_rel[1] - v_n * n[1], v_rel[2] - v_n * n[2]
+    k_t = 8.0 * g_star * root
+    limit = mu * abs(f_n)
+    energy = 8.0 / 15.0 * e_star * root * delta * delta
+    if model == SPRING:
+        # Rotate the history into the current tangent plane, keeping its length.
+        xn = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2]
+        x0, x1, x2 = xi[0] - xn * n[0], xi[1] - xn * n[1], xi[2] - xn * n[2]
+        old = np.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
+        new = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
+        if new > 0.0:
+            x0, x1, x2 = x0 * old / new, x1 * old / new, x2 * old / new
+        x0, x1, x2 = x0 + vt0 * dt, x1 + vt1 * dt, x2 + vt2 * dt
+        eta_t = alpha * np.sqrt(2.0 / 3.0 * m_star * k_t)
+        ft0 = -k_t * x0 - eta_t * vt0
+        ft1 = -k_t * x1 - eta_t * vt1
+        ft2 = -k_t * x2 - eta_t * vt2
+        size = np.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
+        if size > limit:
+            scale = limit / size
+            ft0, ft1, ft2 = ft0 * scale, ft1 * scale, ft2 * scale
+            if k_t > 0.0:
+                x0 = -(ft0 + eta_t * vt0) / k_t
+                x1 = -(ft1 + eta_t * vt1) / k_t
+                x2 = -(ft2 + eta_t * vt2) / k_t
+        energy += 0.5 * k_t * (x0 * x0 + x1 * x1 + x2 * x2)
+        history = (x0, x1, x2)
+    else:
+        speed = np.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
+        ft0 = ft1 = ft2 = 0.0
+        if speed > 0.0:
+            magnitude = min(limit, np.sqrt(m_star * k_t) * speed)
+            ft0, ft1, ft2 = -magnitude * vt0 / speed, -magnitude * vt1 / speed, \
+                -magnitude * vt2 / speed
+        history = (0.0, 0.0, 0.0)
+    force = (-f_n * n[0] + ft0, -f_n * n[1] + ft1, -f_n * n[2] + ft2)
+    return force, history, energy
