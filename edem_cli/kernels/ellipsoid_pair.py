@@ -138,7 +138,7 @@ def mean_curvature(p, s):
 
 
 @njit(cache=True, inline="always")
-def _deepest_point(r1, s1, r2, s2, d, tau_guess):
+def deepest_point(r1, s1, r2, s2, d, tau_guess):
     """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
     the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point
     and whether centre 2 lies outside 1."""
@@ -169,14 +169,14 @@ def pair_contact(q1, s1, q2, s2, d, tau1_guess, tau2_guess):
     x_C = (x_C,1 + x_C,2)/2 and delta = |x_C,1 - x_C,2| (PHYSICS.md section 3)."""
     r1 = rotation_rows(q1)
     r2 = rotation_rows(q2)
-    off1, n1, h1, tau1, p2_at_1, outside1 = _deepest_point(r1, s1, r2, s2, d, tau1_guess)
+    off1, n1, h1, tau1, p2_at_1, outside1 = deepest_point(r1, s1, r2, s2, d, tau1_guess)
     zero3 = (0.0, 0.0, 0.0)
     if not outside1:
         return PATHOLOGICAL, 0.0, n1, zero3, h1, 0.0, tau1, 0.0
     if p2_at_1 >= 0.0:
         return SEPARATED, 0.0, n1, zero3, h1, 0.0, tau1, tau2_guess
     neg = (-d[0], -d[1], -d[2])
-    off2, n2, h2, tau2, p1_at_2, outside2 = _deepest_point(r2, s2, r1, s1, neg, tau2_guess)
+    off2, n2, h2, tau2, p1_at_2, outside2 = deepest_point(r2, s2, r1, s1, neg, tau2_guess)
     if not outside2:
         return PATHOLOGICAL, 0.0, n1, zero3, h1, h2, tau1, tau2
     # x_C,2 - c1 = d + off2

@@ -14,13 +14,15 @@ import numpy as np
 
 from edem_cli.build import Simulation
 from edem_cli.errors import SimulationDiverged
-from edem_cli.kernels.contact_pairs import gather, pair_forces, wall_forces
+from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
 from edem_cli.kernels.quaternion import to_inertial
 from edem_cli.stages.detect import ContactList
 from edem_cli.state import ParticleState
 
 MAX_OVERLAP_FRACTION = 0.3
+PARALLEL_FROM = 2048
+"""Loops over fewer items than this run on one thread (thread start-up would dominate)."""
 
 
 def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiverged:
@@ -45,16 +47,21 @@ def apply_contact(state: ParticleState, sim: Simulation, contacts: ContactList) 
     bounding = state.semi_axes.max(axis=1)
     is_sphere = state.semi_axes.min(axis=1) == bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
+    pair_forces = (kernels.pair_forces_parallel if count >= PARALLEL_FROM
+                   else kernels.pair_forces_serial)
     pair_forces(pairs, state.position, state.quaternion, state.velocity, omega_in,
                 state.semi_axes, bounding, is_sphere, state.mass, state.material, sim.e_star,
                 sim.g_star, box, sim.periodic, sim.damping, sim.friction, sim.dt,
                 sim.friction_model, contacts.tau1, contacts.tau2, contacts.history, force,
                 arm_i, arm_j, energy, overlap, status)
+    big = state.count >= PARALLEL_FROM
+    gather = kernels.gather_parallel if big else kernels.gather_serial
     gather(contacts.start_i, contacts.order_i, contacts.start_j, contacts.order_j, force,
            arm_i, arm_j, state.force_contact, state.torque_contact)
     wall_energy = np.zeros(state.count)
     wall_depth = np.zeros(state.count)
     if sim.wall_point.shape[0]:
+        wall_forces = kernels.wall_forces_parallel if big else kernels.wall_forces_serial
         wall_forces(state.position, state.quaternion, state.velocity, omega_in,
                     state.semi_axes, state.mass, state.material, sim.wall_point,
                     sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, sim.damping,
