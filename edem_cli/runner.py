@@ -183,7 +183,7 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
             raise CaseError(f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
                             f"{checkpoint.state.step}; give at least that many steps")
         state = checkpoint.state
-        contacts = ContactList.from_arrays(checkpoint.contacts)
+        contacts = ContactList.from_arrays(checkpoint.contacts, state)
         if state.step == sim.steps:
             return RunSummary(folder=folder, particles=state.count, first_step=state.step,
                               last_step=state.step, dt=sim.dt, wall_seconds=0.0,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from edem_cli.build import Simulation
 from edem_cli.stages import integrate
-from edem_cli.stages.contact import apply_contact
+from edem_cli.stages.contact import ContactStage
 from edem_cli.stages.detect import ContactList, detect
 from edem_cli.stages.electrostatics import apply_electrostatics
 from edem_cli.state import ParticleState
@@ -35,14 +35,15 @@ class Stepper:
         self.state = state
         self.sim = sim
         self.contacts = contacts if contacts is not None else ContactList.empty(
-            state.count, sim.wall_point.shape[0])
+            state, sim.wall_point.shape[0])
+        self.contact = ContactStage(state, sim)
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
 
     def evaluate_forces(self) -> None:
         """detect -> contact -> electrostatics at the current positions."""
         contacts = detect(self.state, self.sim, self.contacts)
-        self.elastic_energy = apply_contact(self.state, self.sim, contacts)
+        self.elastic_energy = self.contact.apply(self.state, contacts)
         self.electrostatic_energy = apply_electrostatics(self.state, self.sim)
 
     def step(self) -> None:

@@ -11,7 +11,9 @@ Phys. 116, 8649) written for body angular momentum Pi = I Omega (particle frame)
             Pi rotates by -phi about e_k (Euler's equations dPi/dt = Pi x Omega, eqs. 2.8-2.10).
 
 Each sub-flow is an exact rotation, so |Pi| = |L| is conserved to round-off and the energy
-error stays bounded at O((h |Omega|)^2) without drift. Translation: v += (h/2) a; x += h v.
+error stays bounded at O((h |Omega|)^2) without drift. Bodies with three equal moments (spheres)
+take the exact rotation about the constant Omega in one step. Translation: v += (h/2) a;
+x += h v.
 """
 
 import numpy as np
@@ -19,6 +21,21 @@ from numba import njit
 
 # Scalar code throughout: these run for every particle every step, and small temporary arrays
 # would cost a heap allocation each.
+
+
+@njit(cache=True, inline="always")
+def _cos_sin(x):
+    """(cos x, sin x); Taylor polynomials for |x| <= 0.1, where the first omitted terms
+    (x^12/12!, x^11/11!) are below 1e-20 of the result, else the library functions. Rotation
+    angles per step are tiny in DEM, and this is several times cheaper."""
+    if abs(x) > 0.1:
+        return np.cos(x), np.sin(x)
+    x2 = x * x
+    c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
+        1.0 - x2 / 90.0))))
+    s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (
+        1.0 - x2 / 110.0)))))
+    return c, s
 
 
 @njit(cache=True, inline="always")
@@ -31,8 +48,8 @@ def _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, axis, h):
         angle = h * py / iy
     else:
         angle = h * pz / iz
-    c, s = np.cos(angle), np.sin(angle)
-    ch, sh = np.cos(0.5 * angle), np.sin(0.5 * angle)
+    ch, sh = _cos_sin(0.5 * angle)
+    c, s = ch * ch - sh * sh, 2.0 * sh * ch
     # q <- cos(phi/2) q + sin(phi/2) B_axis q, B_axis q = eq. 2.6's column for unit rate.
     if axis == 0:
         bx, by, bz, bw = qw, qz, -qy, -qx
@@ -58,6 +75,23 @@ def _free_flow(qx, qy, qz, qw, px, py, pz, ix, iy, iz, h):
     qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 0, 0.5 * h)
     norm = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
     return qx / norm, qy / norm, qz / norm, qw / norm, px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _spherical_rotation(qx, qy, qz, qw, wx, wy, wz, h):
+    """Exact torque-free rotation of a body with equal principal moments: Omega is constant
+    and the body turns by |Omega| h about it, q <- cos(phi/2) q + sin(phi/2) B(e) q with
+    B(e) q the eq. 2.6 column for the unit rate e = Omega/|Omega|. Returns the unit q."""
+    rate = np.sqrt(wx * wx + wy * wy + wz * wz)
+    ch, sh = _cos_sin(0.5 * rate * h)
+    ex, ey, ez = wx / rate, wy / rate, wz / rate
+    bx = qw * ex - qz * ey + qy * ez
+    by = qz * ex + qw * ey - qx * ez
+    bz = -qy * ex + qx * ey + qw * ez
+    bw = -qx * ex - qy * ey - qz * ez
+    qx, qy, qz, qw = ch * qx + sh * bx, ch * qy + sh * by, ch * qz + sh * bz, ch * qw + sh * bw
+    norm = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    return qx / norm, qy / norm, qz / norm, qw / norm
 
 
 @njit(cache=True)
@@ -105,9 +139,14 @@ def drift(h, position, quaternion, velocity, omega_body, inertia):
         px, py, pz = ix * omega_body[n, 0], iy * omega_body[n, 1], iz * omega_body[n, 2]
         if px == 0.0 and py == 0.0 and pz == 0.0:
             continue
-        qx, qy, qz, qw, px, py, pz = _free_flow(quaternion[n, 0], quaternion[n, 1],
-                                                quaternion[n, 2], quaternion[n, 3],
-                                                px, py, pz, ix, iy, iz, h)
+        if ix == iy and iy == iz:
+            qx, qy, qz, qw = _spherical_rotation(quaternion[n, 0], quaternion[n, 1],
+                                                 quaternion[n, 2], quaternion[n, 3],
+                                                 px / ix, py / ix, pz / ix, h)
+        else:
+            qx, qy, qz, qw, px, py, pz = _free_flow(quaternion[n, 0], quaternion[n, 1],
+                                                    quaternion[n, 2], quaternion[n, 3],
+                                                    px, py, pz, ix, iy, iz, h)
         quaternion[n, 0] = qx
         quaternion[n, 1] = qy
         quaternion[n, 2] = qz

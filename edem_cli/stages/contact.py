@@ -32,63 +32,82 @@ def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiv
         f"{sim.safe_dt:.3g} s, and time.dt = \"auto\" uses it).")
 
 
-def apply_contact(state: ParticleState, sim: Simulation, contacts: ContactList) -> float:
-    """Set state.force_contact (N) and state.torque_contact (N m) for the current positions
-    and velocities; update the contact history; return the elastic energy (J)."""
-    omega_in = to_inertial(state.quaternion, state.omega_body)
-    pairs = contacts.pairs
-    count = len(pairs)
-    force = np.empty((count, 3))
-    arm_i = np.zeros((count, 3))
-    arm_j = np.zeros((count, 3))
-    energy = np.empty(count)
-    overlap = np.empty(count)
-    status = np.empty(count, dtype=np.int64)
-    bounding = state.semi_axes.max(axis=1)
-    is_sphere = state.semi_axes.min(axis=1) == bounding
-    box = np.where(sim.periodic, sim.box_length, 1.0)
-    pair_forces = (kernels.pair_forces_parallel if count >= PARALLEL_FROM
-                   else kernels.pair_forces_serial)
-    pair_forces(pairs, state.position, state.quaternion, state.velocity, omega_in,
-                state.semi_axes, bounding, is_sphere, state.mass, state.material, sim.e_star,
-                sim.g_star, box, sim.periodic, sim.damping, sim.friction, sim.dt,
-                sim.friction_model, contacts.tau1, contacts.tau2, contacts.history, force,
-                arm_i, arm_j, energy, overlap, status)
-    big = state.count >= PARALLEL_FROM
-    gather = kernels.gather_parallel if big else kernels.gather_serial
-    gather(contacts.start_i, contacts.order_i, contacts.start_j, contacts.order_j, force,
-           arm_i, arm_j, state.force_contact, state.torque_contact)
-    wall_energy = np.zeros(state.count)
-    wall_depth = np.zeros(state.count)
-    if sim.wall_point.shape[0]:
-        wall_forces = kernels.wall_forces_parallel if big else kernels.wall_forces_serial
-        wall_forces(state.position, state.quaternion, state.velocity, omega_in,
-                    state.semi_axes, state.mass, state.material, sim.wall_point,
-                    sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, sim.damping,
-                    sim.friction, sim.dt, sim.friction_model, contacts.wall_history,
-                    state.force_contact, state.torque_contact, wall_energy, wall_depth)
-    _check_overlaps(state, sim, pairs, overlap, status, wall_depth)
-    return float(energy.sum() + wall_energy.sum())
+class ContactStage:
+    """Contact forces for one system; holds the per-particle constants the kernels need."""
+
+    def __init__(self, state: ParticleState, sim: Simulation):
+        self.sim = sim
+        self.bounding = state.semi_axes.max(axis=1)
+        self.is_sphere = state.semi_axes.min(axis=1) == self.bounding
+        self.smallest = state.semi_axes.min(axis=1)
+        self.box = np.where(sim.periodic, sim.box_length, 1.0)
+        self.parallel = state.count >= PARALLEL_FROM
+
+    def apply(self, state: ParticleState, contacts: ContactList) -> float:
+        """Set state.force_contact (N) and state.torque_contact (N m) for the current
+        positions and velocities; update the contact history; return the elastic energy (J)."""
+        sim = self.sim
+        omega_in = to_inertial(state.quaternion, state.omega_body)
+        pairs = contacts.pairs
+        count = len(pairs)
+        force = np.empty((count, 3))
+        arm_i = np.empty((count, 3))
+        arm_j = np.empty((count, 3))
+        energy = np.empty(count)
+        overlap = np.empty(count)
+        status = np.empty(count, dtype=np.int64)
+        pair_forces = (kernels.pair_forces_parallel if count >= PARALLEL_FROM
+                       else kernels.pair_forces_serial)
+        pair_forces(pairs, state.position, state.quaternion, state.velocity, omega_in,
+                    state.semi_axes, self.bounding, self.is_sphere, state.mass, state.material,
+                    sim.e_star, sim.g_star, self.box, sim.periodic, sim.damping, sim.friction,
+                    sim.dt, sim.friction_model, contacts.tau1, contacts.tau2, contacts.history,
+                    force, arm_i, arm_j, energy, overlap, status)
+        gather = kernels.gather_parallel if self.parallel else kernels.gather_serial
+        gather(contacts.start_i, contacts.order_i, contacts.start_j, contacts.order_j, force,
+               arm_i, arm_j, state.force_contact, state.torque_contact)
+        elastic = float(energy.sum())
+        wall_depth = None
+        if sim.wall_point.shape[0]:
+            wall_energy = np.empty(state.count)
+            wall_depth = np.empty(state.count)
+            wall_forces = (kernels.wall_forces_parallel if self.parallel
+                           else kernels.wall_forces_serial)
+            wall_forces(state.position, state.quaternion, state.velocity, omega_in,
+                        state.semi_axes, state.mass, state.material, sim.wall_point,
+                        sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
+                        sim.damping, sim.friction, sim.dt, sim.friction_model,
+                        contacts.wall_history, state.force_contact, state.torque_contact,
+                        wall_energy, wall_depth)
+            elastic += float(wall_energy.sum())
+        self._check_overlaps(state, pairs, overlap, status, wall_depth)
+        return elastic
+
+    def _check_overlaps(self, state: ParticleState, pairs: np.ndarray, overlap: np.ndarray,
+                        status: np.ndarray, wall_depth: np.ndarray | None) -> None:
+        sim, smallest = self.sim, self.smallest
+        quick_limit = MAX_OVERLAP_FRACTION * smallest.min()
+        if len(pairs) and (status.min() < 0 or overlap.max() > quick_limit):
+            _check_pair_overlaps(state, sim, pairs, overlap, status, smallest)
+        if wall_depth is not None and wall_depth.max() > quick_limit:
+            deep = wall_depth > MAX_OVERLAP_FRACTION * smallest
+            if deep.any():
+                i = int(np.argmax(wall_depth / smallest))
+                raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by "
+                                f"{wall_depth[i]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of "
+                                "its smallest semi-axis")
 
 
-def _check_overlaps(state: ParticleState, sim: Simulation, pairs: np.ndarray,
-                    overlap: np.ndarray, status: np.ndarray, wall_depth: np.ndarray) -> None:
+def _check_pair_overlaps(state: ParticleState, sim: Simulation, pairs: np.ndarray,
+                         overlap: np.ndarray, status: np.ndarray, smallest: np.ndarray) -> None:
     if count := int((status == PATHOLOGICAL).sum()):
         i, j = pairs[int(np.argmax(status == PATHOLOGICAL))]
         raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap so deeply "
                         f"that a centre lies inside the other body ({count} such pair(s))")
-    smallest = state.semi_axes.min(axis=1)
-    if len(pairs):
-        limit = MAX_OVERLAP_FRACTION * np.minimum(smallest[pairs[:, 0]], smallest[pairs[:, 1]])
-        deep = overlap > limit
-        if deep.any():
-            p = int(np.argmax(overlap / limit))
-            i, j = pairs[p]
-            raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap by "
-                            f"{overlap[p]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of the "
-                            "smaller semi-axis")
-    deep_wall = wall_depth > MAX_OVERLAP_FRACTION * smallest
-    if deep_wall.any():
-        i = int(np.argmax(wall_depth / smallest))
-        raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by {wall_depth[i]:.3g} "
-                        f"m, more than {MAX_OVERLAP_FRACTION:g} of its smallest semi-axis")
+    limit = MAX_OVERLAP_FRACTION * np.minimum(smallest[pairs[:, 0]], smallest[pairs[:, 1]])
+    if (overlap > limit).any():
+        p = int(np.argmax(overlap / limit))
+        i, j = pairs[p]
+        raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap by "
+                        f"{overlap[p]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of the "
+                        "smaller semi-axis")

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from edem_cli.build import Simulation
-from edem_cli.kernels.cells import sphere_pairs
+from edem_cli.kernels.cells import max_displacement_squared, sphere_pairs
 from edem_cli.state import ParticleState
 
 SKIN_FRACTION = 0.1
@@ -38,13 +38,16 @@ class ContactList:
     history: np.ndarray
     wall_history: np.ndarray
     reference: np.ndarray
+    largest_bounding: float
     rebuilds: int = 0
 
     @classmethod
-    def empty(cls, particles: int, walls: int) -> "ContactList":
+    def empty(cls, state: ParticleState, walls: int) -> "ContactList":
+        particles = state.count
         contacts = cls(pairs=np.empty((0, 2), np.int64), tau1=np.empty(0), tau2=np.empty(0),
                        history=np.empty((0, 3)), wall_history=np.zeros((particles, walls, 3)),
-                       reference=np.full((particles, 3), np.nan))
+                       reference=np.full((particles, 3), np.nan),
+                       largest_bounding=float(state.semi_axes.max()))
         contacts.index()
         return contacts
 
@@ -65,9 +68,11 @@ class ContactList:
                 "rebuilds": np.array(self.rebuilds, dtype=np.int64)}
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray]) -> "ContactList":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], state: ParticleState) -> "ContactList":
+        arrays = dict(arrays)
         rebuilds = int(arrays.pop("rebuilds"))
-        contacts = cls(**arrays, rebuilds=rebuilds)
+        contacts = cls(**arrays, rebuilds=rebuilds,
+                       largest_bounding=float(state.semi_axes.max()))
         contacts.index()
         return contacts
 
@@ -82,7 +87,7 @@ def _wrap_periodic(state: ParticleState, sim: Simulation) -> None:
 def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> None:
     _wrap_periodic(state, sim)
     bounding = state.semi_axes.max(axis=1)
-    skin = SKIN_FRACTION * bounding.max()
+    skin = SKIN_FRACTION * contacts.largest_bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
     pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic)
     n = state.count
@@ -106,11 +111,9 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
 
 def detect(state: ParticleState, sim: Simulation, contacts: ContactList) -> ContactList:
     """Bring the candidate list up to date with the current positions (in place)."""
-    skin = SKIN_FRACTION * state.semi_axes.max()
-    moved = state.position - contacts.reference
-    if sim.periodic.any():
-        moved -= np.where(sim.periodic, sim.box_length, 0.0) * np.round(
-            moved / np.where(sim.periodic, sim.box_length, 1.0))
-    if not np.all(np.einsum("ij,ij->i", moved, moved) <= (0.5 * skin) ** 2):
+    skin = SKIN_FRACTION * contacts.largest_bounding
+    box = np.where(sim.periodic, sim.box_length, 1.0)
+    if max_displacement_squared(state.position, contacts.reference, box,
+                                sim.periodic) > (0.5 * skin) ** 2:
         _rebuild(state, sim, contacts)
     return contacts

@@ -1,0 +1,206 @@
+"""Contact-stage throughput: particle-steps per second and ns per contact in periodic boxes.
+
+    python -m edem_cli.bench.contact                 # all cases at 8,000 particles
+    python -m edem_cli.bench.contact --large          # (a) and (b) also at 64,000
+    python -m edem_cli.bench.contact --cases a --repeats 7 --steps 200
+
+Cases (materials E = 1e7 Pa, nu = 0.25, e = 0.9, mu = 0.3, dt = 1e-6 s):
+  (a) spheres of radius 0.5 mm on a cubic lattice of spacing 0.98 mm (6 neighbours at 2%);
+  (b) aligned ellipsoids (1.0, 0.5, 0.5) mm on a 1.96 x 0.98 x 0.98 mm lattice;
+  (c) randomly oriented ellipsoids of the same shape in a dense colliding gas at volume
+      fraction about 0.5, prepared (outside the timing) by compressing a dilute random gas.
+Each timing runs the real Stepper (detect -> contact -> electrostatics -> integrate) for
+`steps` steps; the median of `repeats` timings is reported with its spread. The machine is
+shared, so compare figures from one invocation. Where Debian's `liggghts` is installed, case
+(a) also runs in it and the ratio is printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import shutil
+import statistics
+import subprocess
+import tempfile
+import time
+
+import numpy as np
+
+from edem_cli.bench.lattices import DT, MATERIAL, lattice_case
+from edem_cli.build import build
+from edem_cli.config import validate_case
+from edem_cli.kernels.hertz import damping_ratio
+from edem_cli.stages.detect import ContactList
+from edem_cli.stepper import Stepper
+
+SPHERE = ((5e-4, 5e-4, 5e-4), (0.98e-3, 0.98e-3, 0.98e-3))
+ELLIPSOID = ((1e-3, 5e-4, 5e-4), (1.96e-3, 0.98e-3, 0.98e-3))
+
+
+def _stepper(data: dict) -> Stepper:
+    state, sim = build(validate_case(data, "benchmark"))
+    stepper = Stepper(state, sim)
+    stepper.evaluate_forces()
+    return stepper
+
+
+def dense_gas(count: int, target_fraction: float = 0.5, seed: int = 3) -> Stepper:
+    """Randomly oriented (1.0, 0.5, 0.5) mm ellipsoids in a periodic cube at the target
+    volume fraction: a dilute random gas compressed affinely in 0.5% steps, relaxing 20
+    steps after each (at e = 0.5), then given random velocities of 0.2 m/s and e = 0.9."""
+    semi = (1e-3, 5e-4, 5e-4)
+    volume = 4.0 / 3.0 * np.pi * np.prod(semi)
+    side = (count * 4.0 / 3.0 * np.pi * semi[0] ** 3 / 0.25) ** (1.0 / 3.0)
+    data = {
+        "name": "gas", "time": {"dt": DT, "steps": 1, "output_every": 10**6},
+        "contact": {"restitution": 0.5, "friction": 0.3, "allow_initial_overlap": True},
+        "material": [MATERIAL],
+        "population": [{"count": count, "material": "bench", "seed": seed,
+                        "region": {"min": [0, 0, 0], "max": [side] * 3},
+                        "radius": float(np.prod(semi) ** (1 / 3)), "aspect_ratio": 2.0,
+                        "orientation": "random", "max_attempts": 100000}],
+        "domain": {"min": [0, 0, 0], "max": [side] * 3, "periodic": [True] * 3},
+    }
+    stepper = _stepper(data)
+    state, sim = stepper.state, stepper.sim
+    target_side = (count * volume / target_fraction) ** (1.0 / 3.0)
+    while side > target_side:
+        factor = max(0.995, target_side / side)
+        side *= factor
+        state.position *= factor
+        state.velocity[:] = 0.0
+        state.omega_body[:] = 0.0
+        sim = dataclasses.replace(sim, box_length=np.full(3, side))
+        stepper = Stepper(state, sim, ContactList.empty(state, 0))
+        stepper.evaluate_forces()
+        for _ in range(20):
+            stepper.step()
+    rng = np.random.default_rng(seed)
+    state.velocity[:] = rng.normal(0.0, 0.2 / np.sqrt(3), state.velocity.shape)
+    sim = dataclasses.replace(sim, damping=float(damping_ratio(0.9)))
+    stepper = Stepper(state, sim, ContactList.empty(state, 0))
+    stepper.evaluate_forces()
+    return stepper
+
+
+def _active_contacts(stepper: Stepper) -> int:
+    return int((np.abs(stepper.contacts.history).sum(axis=1) > 0).sum())
+
+
+def time_stepper(stepper: Stepper, steps: int, repeats: int) -> dict:
+    """Median wall time of `steps` steps over `repeats` runs, after a warm-up."""
+    for _ in range(10):
+        stepper.step()
+    times, contacts = [], []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        for _ in range(steps):
+            stepper.step()
+        times.append(time.perf_counter() - start)
+        contacts.append(_active_contacts(stepper))
+    median = statistics.median(times)
+    n = stepper.state.count
+    mean_contacts = float(np.mean(contacts))
+    return {"particles": n, "steps": steps, "repeats": repeats, "median_s": median,
+            "min_s": min(times), "max_s": max(times),
+            "particle_steps_per_s": n * steps / median, "contacts": mean_contacts,
+            "ns_per_contact": median / steps / max(mean_contacts, 1.0) * 1e9,
+            "ns_per_particle_step": median / (n * steps) * 1e9}
+
+
+def liggghts_spheres(cells: int, steps: int) -> float | None:
+    """Particle-steps/s of case (a) in LIGGGHTS (hertz/history, 1 core), if installed."""
+    binary = shutil.which("liggghts") or shutil.which("lmp_serial")
+    if binary is None:
+        return None
+    spacing = 0.98e-3
+    side = cells * spacing
+    script = f"""
+atom_style granular
+atom_modify map array
+boundary p p p
+newton off
+communicate single vel yes
+units si
+region box block 0 {side} 0 {side} 0 {side} units box
+create_box 1 box
+neighbor 0.00005 bin
+neigh_modify delay 0
+fix m1 all property/global youngsModulus peratomtype 1e7
+fix m2 all property/global poissonsRatio peratomtype 0.25
+fix m3 all property/global coefficientRestitution peratomtypepair 1 0.9
+fix m4 all property/global coefficientFriction peratomtypepair 1 0.3
+pair_style gran model hertz tangential history
+pair_coeff * *
+timestep {DT}
+lattice sc {spacing} origin 0.5 0.5 0.5
+create_atoms 1 box
+set atom * diameter 0.001 density 2500
+velocity all create 1e-9 1 dist gaussian
+fix integr all nve/sphere
+thermo 0
+run 10
+run {steps}
+"""
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "in.bench")
+        with open(path, "w") as handle:
+            handle.write(script)
+        start = time.perf_counter()
+        result = subprocess.run([binary, "-in", path], cwd=folder, capture_output=True,
+                                text=True)
+        elapsed = time.perf_counter() - start
+        if result.returncode != 0:
+            return None
+        for line in result.stdout.splitlines():
+            if line.startswith("Loop time of"):
+                return cells**3 * steps / float(line.split()[3])
+        return cells**3 * steps / elapsed
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", default="a,b,c", help="comma-separated subset of a,b,c")
+    parser.add_argument("--large", action="store_true", help="(a), (b) at 64,000 too")
+    parser.add_argument("--steps", type=int, default=100)
+    parser.add_argument("--repeats", type=int, default=5)
+    args = parser.parse_args(argv)
+    import numba
+
+    print(f"edem contact benchmark on {platform.processor() or platform.machine()}, "
+          f"{os.cpu_count()} cores, numba threads {numba.get_num_threads()}")
+    print(f"{'case':<4} {'N':>7} {'contacts':>9} {'M p-steps/s':>12} {'ns/contact':>11} "
+          f"{'ns/p-step':>10} {'spread':>15}")
+    rows = []
+    cases = args.cases.split(",")
+    for label in cases:
+        sizes = [20, 40] if (args.large and label in ("a", "b")) else [20]
+        for cells in sizes:
+            if label == "a":
+                stepper = _stepper(lattice_case(cells, *SPHERE))
+            elif label == "b":
+                stepper = _stepper(lattice_case(cells, *ELLIPSOID))
+            else:
+                stepper = dense_gas(cells**3)
+            row = time_stepper(stepper, args.steps, args.repeats)
+            row["case"] = label
+            rows.append(row)
+            print(f"{label:<4} {row['particles']:>7} {row['contacts']:>9.0f} "
+                  f"{row['particle_steps_per_s'] / 1e6:>12.3f} {row['ns_per_contact']:>11.1f} "
+                  f"{row['ns_per_particle_step']:>10.1f} "
+                  f"{row['min_s']:.3f}-{row['max_s']:.3f} s", flush=True)
+    if "a" in cases:
+        peer = liggghts_spheres(20, args.steps)
+        if peer is None:
+            print("LIGGGHTS not installed (Debian package liggghts): no side-by-side run")
+        else:
+            mine = next(r for r in rows if r["case"] == "a")["particle_steps_per_s"]
+            print(f"LIGGGHTS (a) at 8000: {peer / 1e6:.3f} M p-steps/s; edem/LIGGGHTS = "
+                  f"{mine / peer:.2f}")
+
+
+if __name__ == "__main__":
+    main()
