@@ -43,8 +43,8 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
         f"principal inertia    {_range(state.inertia, 'kg m^2')}",
         f"semi-axes            {_range(state.semi_axes, 'm')}",
         f"charge               {_range(state.charge, 'C')} (total {state.charge.sum():.4g} C)",
-        f"safe time step       {sim.safe_dt:.4g} s (1/20 of the Rayleigh time of the smallest "
-        "semi-axis)",
+        f"safe time step       {sim.safe_dt:.4g} s (the smaller of 1/20 of the Rayleigh time "
+        "and 1/50 of the Hertz contact time at the expected impact speed)",
         f"time step            {sim.dt:.4g} s ({dt_source})"
         + ("  WARNING: above the safe time step" if sim.dt > sim.safe_dt else ""),
         f"steps                {sim.steps} (simulated time {sim.steps * sim.dt:.4g} s)",

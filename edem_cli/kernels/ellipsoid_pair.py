@@ -88,13 +88,12 @@ def _sym_apply(m, v):
             m[2] * v[0] + m[4] * v[1] + m[5] * v[2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def level_surface_root(a, u, tau_guess):
     """Unique positive root tau* of g(tau) = |(A + tau I)^-1 u|^2 - 1 by bracketed Newton
-    (g is convex and decreasing). Returns (tau*, y(tau*) as a 3-tuple, g(0) > 0)."""
-    y0 = _sym_apply(_shifted_inverse(a, 0.0), u)
-    if y0[0] * y0[0] + y0[1] * y0[1] + y0[2] * y0[2] <= 1.0:
-        return 0.0, (-y0[0], -y0[1], -y0[2]), False
+    (g is convex and decreasing; the caller has checked g(0) > 0). Stops when the Newton
+    step falls below 1e-15 tau, i.e. within a few ulps of the root. Returns (tau*, y(tau*)
+    as a 3-tuple)."""
     lo, hi = 0.0, np.inf
     tau = tau_guess if tau_guess > 0.0 else 1.0
     y = (0.0, 0.0, 0.0)
@@ -111,17 +110,13 @@ def level_surface_root(a, u, tau_guess):
             hi = tau
         z = _sym_apply(inv, y)
         slope = -2.0 * (y[0] * z[0] + y[1] * z[1] + y[2] * z[2])
-        step = -g / slope
-        new = tau + step
+        new = tau - g / slope
+        if abs(new - tau) <= 1e-15 * tau:
+            break
         if not (lo < new < hi):
             new = 0.5 * (lo + hi) if hi < np.inf else 2.0 * tau + 1.0
-        if abs(new - tau) <= 4e-16 * tau:
-            tau = new
-            break
         tau = new
-    inv = _shifted_inverse(a, tau)
-    x = _sym_apply(inv, u)
-    return tau, (-x[0], -x[1], -x[2]), True
+    return tau, y
 
 
 @njit(cache=True, inline="always")
@@ -142,8 +137,16 @@ def deepest_point(r1, s1, r2, s2, d, tau_guess):
     """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
     the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point
     and whether centre 2 lies outside 1."""
+    # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
+    c0 = (r1[0] * d[0] + r1[1] * d[1] + r1[2] * d[2]) / s1[0]
+    c1 = (r1[3] * d[0] + r1[4] * d[1] + r1[5] * d[2]) / s1[1]
+    c2 = (r1[6] * d[0] + r1[7] * d[1] + r1[8] * d[2]) / s1[2]
+    outside = c0 * c0 + c1 * c1 + c2 * c2 > 1.0
     a, u, w = _scaled_quadric(r1, s1, r2, s2, d)
-    tau, y, outside = level_surface_root(a, u, tau_guess)
+    if outside:
+        tau, y = level_surface_root(a, u, tau_guess)
+    else:
+        tau, y = 0.0, (-c0, -c1, -c2)
     p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
     p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
     g = (y[0] / s1[0], y[1] / s1[1], y[2] / s1[2])
