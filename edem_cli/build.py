@@ -76,13 +76,20 @@ def random_rotations(rng: np.random.Generator, count: int) -> np.ndarray:
                             b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)))
 
 
+def unit_vector(values) -> np.ndarray:
+    """values / |values|, scaled first by the largest component so that no square overflows."""
+    v = np.asarray(values, dtype=float)
+    v = v / np.abs(v).max()
+    return v / np.linalg.norm(v)
+
+
 def _explicit_particles(case: Case, material_index: dict[str, int]) -> dict[str, np.ndarray]:
     particles = case.particle
     quaternion = np.zeros((len(particles), 4))
     quaternion[:, 3] = 1.0
     for row, p in enumerate(particles):
         if p.orientation is not None:
-            quaternion[row] = np.asarray(p.orientation) / np.linalg.norm(p.orientation)
+            quaternion[row] = unit_vector(p.orientation)
         elif p.euler is not None:
             quaternion[row] = from_euler(*p.euler)
     return {
@@ -239,8 +246,7 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         charge=merged["charge"].astype(float), permittivity=permittivity, material=material)
 
     box = _check_domain(case, state.position, state.semi_axes.max(axis=1), labels)
-    wall_normal = np.array([w.normal for w in case.wall], dtype=float).reshape(-1, 3)
-    wall_normal /= np.linalg.norm(wall_normal, axis=1, keepdims=True)
+    wall_normal = np.array([unit_vector(w.normal) for w in case.wall]).reshape(-1, 3)
     walls = (np.array([w.point for w in case.wall], dtype=float).reshape(-1, 3), wall_normal,
              np.array([material_index[w.material] for w in case.wall], dtype=np.int64))
     if not case.contact.allow_initial_overlap:

@@ -44,12 +44,12 @@ def effective_moduli(youngs_modulus: np.ndarray,
             1.0 / (g_term[:, None] + g_term[None, :]))
 
 
-def largest_mean_curvature(semi_axes: np.ndarray) -> np.ndarray:
-    """Mean curvature at the tip of the longest axis, a (b^2 + c^2) / (2 b^2 c^2) (1/m), the
-    largest on the surface; (N,) for semi_axes (N, 3)."""
+def smallest_mean_curvature(semi_axes: np.ndarray) -> np.ndarray:
+    """Mean curvature at the end of the shortest axis, c (a^2 + b^2) / (2 a^2 b^2) (1/m), the
+    smallest on the surface (the flattest point); (N,) for semi_axes (N, 3)."""
     s = np.sort(semi_axes, axis=1)[:, ::-1]
     a, b, c = s[:, 0], s[:, 1], s[:, 2]
-    return a * (b**2 + c**2) / (2.0 * b**2 * c**2)
+    return c * (a**2 + b**2) / (2.0 * a**2 * b**2)
 
 
 def hertz_contact_time(m_star: float, r_star: float, e_star: float, speed: float) -> float:
@@ -72,23 +72,28 @@ def safe_time_step(semi_axes: np.ndarray, density: np.ndarray, youngs_modulus: n
                    poisson_ratio: np.ndarray, mass: np.ndarray | None = None,
                    e_star_max: float = 0.0, impact_speed: float = 0.0) -> float:
     """min(RAYLEIGH_FRACTION x the smallest Rayleigh time, CONTACT_FRACTION x the shortest
-    Hertz contact time at `impact_speed`) (s). The contact time takes the worst pair: the
-    smallest reduced mass m_min/2, R* = 1/(2 H_max) and the stiffest E*. Without an impact
-    speed only the Rayleigh bound applies."""
+    Hertz contact time at `impact_speed`) (s). t_c ~ (m*^2 / (R* E*^2 v))^(1/5) is shortest
+    for light, flat, stiff contacts; the bound takes, for every particle, a collision with its
+    own kind at its flattest point (m* = m/2, R* = 1/(2 H_min), H_min the smallest mean
+    curvature, on its flat sides), and the largest E*. Without an impact speed only the
+    Rayleigh bound applies."""
     shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     times = np.pi * semi_axes.min(axis=1) * np.sqrt(density / shear) / (
         0.1631 * poisson_ratio + 0.8766)
     dt = RAYLEIGH_FRACTION * float(times.min())
     if impact_speed > 0.0:
-        r_star = 1.0 / (2.0 * float(largest_mean_curvature(semi_axes).max()))
-        contact = hertz_contact_time(0.5 * float(mass.min()), r_star, e_star_max, impact_speed)
-        dt = min(dt, CONTACT_FRACTION * contact)
+        r_star = 1.0 / (2.0 * smallest_mean_curvature(semi_axes))
+        contact = hertz_contact_time(0.5 * mass, r_star, e_star_max, impact_speed)
+        dt = min(dt, CONTACT_FRACTION * float(np.min(contact)))
     return dt
 
 
 def step_count(steps: int | None, duration: float | None, dt: float) -> int:
-    """Steps to run: `steps`, or ceil(duration / dt) with a relative slack of 1e-9 so that a
-    duration that is a whole multiple of dt is not rounded up by one step."""
+    """Steps to run: `steps`, or ceil(duration / dt), where a ratio within 1e-6 of a whole
+    number counts as that number (so that a duration that is a multiple of dt is not rounded
+    up by one step through round-off)."""
     if steps is not None:
         return steps
-    return int(math.ceil(duration / dt * (1.0 - 1e-9)))
+    ratio = duration / dt
+    nearest = round(ratio)
+    return int(nearest) if abs(ratio - nearest) <= 1e-6 else int(math.ceil(ratio))

@@ -7,7 +7,6 @@ last step; checkpoints every `checkpoint_every` steps, at the end and on interru
 
 from __future__ import annotations
 
-import shutil
 import signal
 import time as clock
 from dataclasses import dataclass
@@ -18,19 +17,9 @@ from typing import Callable
 import numpy as np
 
 from edem_cli import __version__
-from edem_cli.build import Simulation, build
-from edem_cli.config.load import case_to_toml, load_case, parse_toml
+from edem_cli.config.load import case_to_toml, load_case
 from edem_cli.errors import CaseError, SimulationDiverged
-from edem_cli.io.checkpoint import read_checkpoint, write_checkpoint
-from edem_cli.io.trajectory import TrajectoryWriter
-from edem_cli.state import ParticleState
-from edem_cli.stages.detect import ContactList
-from edem_cli.stepper import Stepper
-
-RUN_FILES = ("case.toml", "trajectory.h5", "checkpoint.h5", "log.txt")
-RESUMABLE_KEYS = ("steps", "duration")
-"""Keys of [time] that may change on --resume (to extend a run)."""
-
+from edem_cli.io import run_folder
 
 class Interrupted(Exception):
     """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
@@ -75,47 +64,7 @@ class RunLog:
         self.handle.close()
 
 
-def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
-    keys = []
-    for key in sorted(set(old) | set(new)):
-        path = f"{prefix}{key}"
-        a, b = old.get(key), new.get(key)
-        if isinstance(a, dict) and isinstance(b, dict):
-            keys += _differences(a, b, path + ".")
-        elif a != b:
-            keys.append(path)
-    return keys
-
-
-def _check_resumable(stored_toml: str, case_toml: str) -> None:
-    stored, new = parse_toml(stored_toml, "checkpoint"), parse_toml(case_toml, "case")
-    for data in (stored, new):
-        for key in RESUMABLE_KEYS:
-            data.get("time", {}).pop(key, None)
-    changed = _differences(stored, new)
-    if changed:
-        raise CaseError(f"--resume: the case differs from the checkpointed run in "
-                        f"{', '.join(changed)}; only time.steps or time.duration may change. "
-                        "Start a new run (another --out, or --overwrite) for a changed case.")
-
-
-def _prepare_folder(folder: Path, resume: bool, overwrite: bool) -> None:
-    """Refuse to touch an existing run unless asked; runs before anything is written."""
-    if resume and overwrite:
-        raise CaseError("--resume and --overwrite exclude each other: resume continues the run "
-                        "in the folder, overwrite discards it")
-    if folder.exists() and not folder.is_dir():
-        raise CaseError(f"run folder {str(folder)!r} exists and is not a folder")
-    occupied = folder.is_dir() and any(folder.iterdir())
-    if resume and not (folder / "checkpoint.h5").is_file():
-        raise CaseError(f"--resume: {str(folder)!r} has no checkpoint.h5 to resume from; run "
-                        "without --resume to start the run")
-    if occupied and not resume and not overwrite:
-        raise CaseError(f"run folder {str(folder)!r} already exists; add --resume to continue "
-                        "it, --overwrite to replace it, or choose another folder with --out")
-
-
-def _assert_finite(state: ParticleState, sim: Simulation) -> None:
+def _assert_finite(state, sim) -> None:
     bad = ~state.is_finite()
     if bad.any():
         names = ", ".join(sim.labels[i] for i in np.flatnonzero(bad)[:5])
@@ -146,13 +95,6 @@ class _StopFlag:
             signal.signal(sig, handler)
 
 
-def _frame_count(path: Path) -> int:
-    import h5py
-
-    with h5py.File(path, "r") as file:
-        return int(file["frames/step"].shape[0])
-
-
 def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = None,
         resume: bool = False, overwrite: bool = False,
         progress: ProgressCallback | None = None,
@@ -170,12 +112,18 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
          warn: Callable[[str], None] | None) -> RunSummary:
     case, _ = load_case(case_path, overrides)
     folder = out if out is not None else Path("runs") / case.name
-    _prepare_folder(folder, resume, overwrite)
+    run_folder.check(folder, resume, overwrite)
     case_toml = case_to_toml(case)
+    # The numerical modules load only once the input is known to be good: bad input fails fast.
+    from edem_cli.build import build
+    from edem_cli.io.checkpoint import write_checkpoint
+    from edem_cli.io.trajectory import TrajectoryWriter
+    from edem_cli.stages.detect import ContactList
+    from edem_cli.stepper import Stepper
+
     state, sim = build(case)
     if resume:
-        checkpoint = read_checkpoint(folder / "checkpoint.h5")
-        _check_resumable(checkpoint.case_toml, case_toml)
+        checkpoint = run_folder.resumable_checkpoint(folder, case_toml)
         if checkpoint.dt != sim.dt:
             raise CaseError(f"--resume: the time step resolved to {sim.dt!r} s but the run used "
                             f"{checkpoint.dt!r} s")
@@ -187,11 +135,11 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
         if state.step == sim.steps:
             return RunSummary(folder=folder, particles=state.count, first_step=state.step,
                               last_step=state.step, dt=sim.dt, wall_seconds=0.0,
-                              frames=_frame_count(folder / "trajectory.h5"))
+                              frames=run_folder.frame_count(folder))
     else:
         contacts = None
-        if folder.exists() and overwrite:
-            shutil.rmtree(folder)
+        if overwrite:
+            run_folder.clear(folder)
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "case.toml").write_text(case_toml, encoding="utf-8")
     log = RunLog(folder / "log.txt")

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import copy
 import difflib
+import json
 import tomllib
 import typing
 from pathlib import Path
@@ -16,7 +17,7 @@ from typing import Any
 import tomli_w
 from pydantic import BaseModel, ValidationError
 
-from edem_cli.config.models import Case
+from edem_cli.config.models import RUN_NAME_PATTERN, Case
 from edem_cli.errors import CaseError
 
 MAX_REPORTED_ERRORS = 6
@@ -84,6 +85,9 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                 if last:
                     node[part] = parse_override_value(raw)
                     node.pop(ALTERNATIVE_KEYS.get(part, ""), None)
+                elif part not in node and parts[depth + 1].isdigit():
+                    raise CaseError(f"--set {key}: the case has no {part!r} entries to index; "
+                                    f"add a [[{part}]] table to the case file first")
                 else:
                     node = node.setdefault(part, {})
             else:
@@ -173,10 +177,18 @@ def format_validation_error(exc: ValidationError, data: dict, source: str) -> st
     return f"{source}: invalid case:\n  " + "\n  ".join(shown) + tail
 
 
+def _json_value(value: Any) -> Any:
+    """JSON form of what json cannot encode itself: numpy scalars as numbers, anything else
+    (TOML dates and times) as text, which the models then reject by type."""
+    return value.item() if hasattr(value, "item") else str(value)
+
+
 def validate_case(data: dict, source: str) -> Case:
-    """Validate raw case data against the Case model."""
+    """Validate raw case data against the Case model, strictly: a number must be a number
+    (not "2500"), a whole number an integer (not true or 3.0). Validation goes through JSON,
+    where strict mode still takes arrays for the fixed-length vectors."""
     try:
-        return Case.model_validate(data)
+        return Case.model_validate_json(json.dumps(data, default=_json_value), strict=True)
     except ValidationError as exc:
         raise CaseError(format_validation_error(exc, data, source)) from None
 
@@ -185,7 +197,12 @@ def load_case(path: Path, overrides: list[str] | None = None) -> tuple[Case, dic
     """Case model and raw data (overrides applied) of a case file. A missing `name` defaults
     to the file's stem."""
     data = apply_overrides(read_case_data(path), overrides or [])
-    data.setdefault("name", path.stem)
+    if "name" not in data:
+        if not RUN_NAME_PATTERN.fullmatch(path.stem):
+            raise CaseError(f"{path}: the case has no name, and its file name {path.stem!r} is "
+                            "not a plain folder name to use instead; add name = \"...\" "
+                            "(letters, digits, '.', '_', '-') to the case file")
+        data["name"] = path.stem
     return validate_case(data, str(path)), data
 
 

@@ -13,7 +13,8 @@ from typing import Annotated, Literal, Union
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
 
-RUN_NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
+RUN_NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,199}")
+"""A plain folder name (matched in full): letters, digits, '.', '_', '-', at most 200."""
 
 PositiveFloat = Annotated[float, Field(gt=0)]
 NonNegativeFloat = Annotated[float, Field(ge=0)]
@@ -90,8 +91,8 @@ class Material(Strict):
 
 def _normalised_quaternion(q: tuple[float, float, float, float]) -> tuple[float, ...]:
     """Accept any quaternion that can be normalised; the builder normalises it."""
-    norm = math.sqrt(sum(c * c for c in q))
-    if not norm > 1e-12:
+    norm = math.hypot(*q)
+    if not 1e-12 < norm < math.inf:
         raise ValueError("a quaternion [x, y, z, w] must have non-zero length to be normalised")
     return q
 
@@ -209,8 +210,8 @@ class Wall(Strict):
     @field_validator("normal")
     @classmethod
     def _nonzero(cls, n: Vector3) -> Vector3:
-        if not math.sqrt(sum(c * c for c in n)) > 1e-12:
-            raise ValueError("the wall normal must be a non-zero vector")
+        if not 1e-12 < math.hypot(*n) < math.inf:
+            raise ValueError("the wall normal must be a non-zero vector of finite length")
         return n
 
 
@@ -243,9 +244,10 @@ class Case(Strict):
     @field_validator("name")
     @classmethod
     def _plain_folder_name(cls, name: str) -> str:
-        if not RUN_NAME_PATTERN.match(name) or name in (".", ".."):
+        if not RUN_NAME_PATTERN.fullmatch(name):
             raise ValueError("the run name must be a plain folder name: letters, digits, '.', "
-                             "'_' and '-', starting with a letter or digit")
+                             "'_' and '-', starting with a letter or digit, at most 200 "
+                             "characters")
         return name
 
     @model_validator(mode="after")

@@ -33,11 +33,14 @@ def _cell_grid(position, box_min, box_length, periodic, cell_edge):
             lo[k] = position[:, k].min() if n else 0.0
             span = (position[:, k].max() - lo[k]) if n else 0.0
             dims[k] = max(1, min(int(span // cell_edge) + 1, 1 << 20))
-    # Keep the dense grid bounded for very sparse systems.
+    # Keep the dense grid bounded for very sparse systems. A periodic axis never keeps fewer
+    # than 3 cells (its neighbours c - 1 and c + 1 would coincide): it drops to one cell.
     while dims[0] * dims[1] * dims[2] > 8 * n + 1000:
         for k in range(3):
             if dims[k] > 1:
                 dims[k] = (dims[k] + 1) // 2
+                if periodic[k] and dims[k] < 3:
+                    dims[k] = 1
     edge = np.empty(3)
     for k in range(3):
         if periodic[k]:

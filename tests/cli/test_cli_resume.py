@@ -1,0 +1,141 @@
+"""`--resume` continues a run bit for bit, and refuses anything that would not.
+
+Bitwise: running 2N steps straight and running N steps then `--resume --set time.steps=2N`
+must give identical frames (every dataset under frames/, energies included) and identical
+checkpoint state, whether or not output_every and checkpoint_every divide N.
+"""
+
+from __future__ import annotations
+
+import h5py
+import numpy as np
+import pytest
+
+from cli_helpers import (Scenario, assert_bad_input, assert_ok, assert_unchanged,
+                         checkpoint_step, colliding_case, exactly_equal, h5_datasets, run_edem,
+                         run_many, run_scenarios, snapshot, tumbling_case, write)
+
+
+def assert_runs_identical(straight, resumed) -> None:
+    """Every frames/ and particles/ dataset and every checkpoint dataset of two run folders
+    are exactly equal (np.array_equal, not allclose)."""
+    for group in ("frames", "particles"):
+        a = h5_datasets(straight / "trajectory.h5", group)
+        b = h5_datasets(resumed / "trajectory.h5", group)
+        assert sorted(a) == sorted(b), group
+        for name in a:
+            assert exactly_equal(a[name], b[name]), (
+                f"{name} differs: max |diff| {np.max(np.abs(a[name] - b[name]))}")
+    energies = [name for name in h5_datasets(straight / "trajectory.h5", "frames")
+                if name.startswith("frames/energy/")]
+    assert len(energies) >= 4
+    a = h5_datasets(straight / "checkpoint.h5")
+    b = h5_datasets(resumed / "checkpoint.h5")
+    assert sorted(a) == sorted(b)
+    assert any(name.startswith("state/") for name in a)
+    for name in a:
+        assert exactly_equal(a[name], b[name]), f"checkpoint {name} differs"
+    with h5py.File(straight / "checkpoint.h5", "r") as fa, \
+            h5py.File(resumed / "checkpoint.h5", "r") as fb:
+        assert int(fa.attrs["step"]) == int(fb.attrs["step"])
+        assert fa.attrs["dt"] == fb.attrs["dt"]
+
+
+@pytest.mark.parametrize("make_case, n, output_every, checkpoint_every", [
+    pytest.param(tumbling_case, 300, 23, 110, id="free-rotation-cadences-not-dividing-N"),
+    pytest.param(tumbling_case, 300, 50, 100, id="free-rotation-cadences-dividing-N"),
+    pytest.param(colliding_case, 275, 23, 110, id="resume-in-mid-contact"),
+])
+def test_resume_is_bitwise_identical_to_a_straight_run(tmp_path, make_case, n, output_every,
+                                                       checkpoint_every):
+    write(tmp_path / "case.toml", make_case(steps=2 * n, output_every=output_every,
+                                            checkpoint_every=checkpoint_every))
+    for result in run_many([
+            (tmp_path, ["run", "case.toml", "--out", "straight"]),
+            (tmp_path, ["run", "case.toml", "--out", "resumed", "--set", f"time.steps={n}"])]):
+        assert_ok(result)
+    assert checkpoint_step(tmp_path / "resumed" / "checkpoint.h5") == n
+    if make_case is colliding_case:
+        with h5py.File(tmp_path / "resumed" / "trajectory.h5", "r") as file:
+            assert file["frames/step"][-1] == n
+            assert np.any(file["frames/force_contact"][-1] != 0), "not in contact at step N"
+    assert_ok(run_edem(tmp_path, "run", "case.toml", "--out", "resumed", "--resume",
+                       "--set", f"time.steps={2 * n}"))
+    with h5py.File(tmp_path / "resumed" / "trajectory.h5", "r") as file:
+        steps = file["frames/step"][()]
+    expected = sorted(set(range(0, 2 * n + 1, output_every)) | {2 * n})
+    np.testing.assert_array_equal(steps, expected)
+    assert_runs_identical(tmp_path / "straight", tmp_path / "resumed")
+
+
+# --------------------------------------------------------------------------- refusals
+#
+# Each scenario starts from a private copy of the contract working folder (conftest.py):
+# case.toml and its finished 10-step run runs/contract/ (checkpoint at step 10); the calls
+# are independent and run all at once (fixture `refusals`).
+
+RUN = "runs/contract"
+RESUME = ("run", "case.toml", "--resume")
+
+
+def _delete(name):
+    return lambda work: (work / RUN / name).unlink()
+
+
+def _damage_checkpoint(work):
+    (work / RUN / "checkpoint.h5").write_bytes(b"not a checkpoint\n")
+
+
+REFUSALS = {
+    "changed-physics": Scenario((*RESUME, "--set", "time.steps=40",
+                                 "--set", "field.gravity=[0, 0, -1]")),
+    "no-checkpoint": Scenario((*RESUME, "--set", "time.steps=40"),
+                              prepare=_delete("checkpoint.h5")),
+    "fewer-steps": Scenario((*RESUME, "--set", "time.steps=5")),
+    "already-finished": Scenario(RESUME),
+    "damaged-checkpoint": Scenario((*RESUME, "--set", "time.steps=40"),
+                                   prepare=_damage_checkpoint),
+    "no-trajectory": Scenario((*RESUME, "--set", "time.steps=40"),
+                              prepare=_delete("trajectory.h5")),
+}
+
+
+@pytest.fixture(scope="module")
+def refusals(contract_runs, tmp_path_factory):
+    return run_scenarios(REFUSALS, contract_runs.root, tmp_path_factory.mktemp("refusals"))
+
+
+def test_resume_with_a_changed_physics_key_is_refused(refusals):
+    outcome = refusals["changed-physics"]
+    assert_bad_input(outcome.result, "field.gravity", "--resume")
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+def test_resume_without_checkpoint_is_refused(refusals):
+    outcome = refusals["no-checkpoint"]
+    assert_bad_input(outcome.result, "checkpoint", RUN)
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+def test_resume_with_fewer_steps_than_the_checkpoint_is_refused(refusals):
+    outcome = refusals["fewer-steps"]
+    assert_bad_input(outcome.result, "time.steps", "10")
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+def test_resume_of_a_finished_run_changes_nothing(refusals):
+    outcome = refusals["already-finished"]
+    assert_ok(outcome.result)
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+def test_resume_from_a_damaged_checkpoint_is_bad_input(refusals):
+    outcome = refusals["damaged-checkpoint"]
+    assert_bad_input(outcome.result, "checkpoint.h5")
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+def test_resume_without_trajectory_is_bad_input_and_writes_nothing(refusals):
+    outcome = refusals["no-trajectory"]
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+    assert_bad_input(outcome.result, "trajectory.h5")
