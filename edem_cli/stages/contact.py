@@ -26,10 +26,16 @@ PARALLEL_FROM = 2048
 
 
 def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiverged:
-    return SimulationDiverged(
-        f"the simulation diverged at step {state.step + 1}: {what}. The last checkpoint is "
-        f"kept; try a smaller time.dt (now {sim.dt:.3g} s; the safe estimate is "
-        f"{sim.safe_dt:.3g} s, and time.dt = \"auto\" uses it).")
+    if sim.dt > sim.safe_dt:
+        advice = (f"try a smaller time.dt (now {sim.dt:.3g} s; the safe estimate is "
+                  f"{sim.safe_dt:.3g} s, and time.dt = \"auto\" uses it)")
+    else:
+        advice = (f"the time step ({sim.dt:.3g} s) is already within the safe estimate, so the "
+                  "overlap is physical: the particles are too soft for Hertz contact at these "
+                  "speeds; raise youngs_modulus, or set contact.impact_velocity to the real "
+                  "impact speed so that dt = \"auto\" resolves it")
+    return SimulationDiverged(f"the simulation diverged at step {state.step + 1}: {what}. The "
+                              f"last checkpoint is kept; {advice}.")
 
 
 class ContactStage:

@@ -9,14 +9,14 @@ from contact_helpers import make_case, make_stepper
 from edem_cli import derived
 
 
-def _head_on(r1, r2, rho1, rho2, v0, restitution, steps_per_contact=2000):
+def _head_on(r1, r2, rho1, rho2, v0, restitution, steps_per_contact=2000, chi=1.0):
     materials = [{"name": "a", "density": rho1, "youngs_modulus": 1e7, "poisson_ratio": 0.25},
                  {"name": "b", "density": rho2, "youngs_modulus": 3e7, "poisson_ratio": 0.3}]
     m1 = 4 / 3 * math.pi * r1**3 * rho1
     m2 = 4 / 3 * math.pi * r2**3 * rho2
     m_star = m1 * m2 / (m1 + m2)
     r_star = r1 * r2 / (r1 + r2)
-    e_star = 1.0 / ((1 - 0.25**2) / 1e7 + (1 - 0.3**2) / 3e7)
+    e_star = chi / ((1 - 0.25**2) / 1e7 + (1 - 0.3**2) / 3e7)
     t_c = derived.hertz_contact_time(m_star, r_star, e_star, v0)
     dt = t_c / steps_per_contact
     # Centre-of-mass frame, touching at t = 0.
@@ -24,7 +24,7 @@ def _head_on(r1, r2, rho1, rho2, v0, restitution, steps_per_contact=2000):
     data = make_case([
         {"material": "a", "semi_axes": [r1] * 3, "position": [-r1, 0, 0], "velocity": [v1, 0, 0]},
         {"material": "b", "semi_axes": [r2] * 3, "position": [r2, 0, 0], "velocity": [v2, 0, 0]},
-    ], dt=dt, restitution=restitution, materials=materials)
+    ], dt=dt, restitution=restitution, materials=materials, stiffness_scale=chi)
     stepper = make_stepper(data)
     state = stepper.state
     overlaps, times = [], []
@@ -73,3 +73,13 @@ def test_restitution_with_auto_time_step_is_within_one_percent():
         stepper.step()
     v = stepper.state.velocity[:, 0]
     assert (v[1] - v[0]) / 1.0 == pytest.approx(0.5, rel=0.01)
+
+
+@pytest.mark.parametrize("chi", [0.1, 0.01])
+def test_stiffness_scale_lengthens_contact_as_chi_to_the_minus_two_fifths(chi):
+    """E_R = chi E (Appendix B): t_c scales as chi^(-2/5) and delta_max as chi^(-2/5)."""
+    stiff = _head_on(1e-3, 0.6e-3, 2500.0, 7800.0, 0.05, restitution=1.0)
+    soft = _head_on(1e-3, 0.6e-3, 2500.0, 7800.0, 0.05, restitution=1.0, chi=chi)
+    assert soft["t_contact"] / stiff["t_contact"] == pytest.approx(chi ** -0.4, rel=0.01)
+    assert soft["delta_max"] / stiff["delta_max"] == pytest.approx(chi ** -0.4, rel=0.01)
+    assert soft["t_contact"] == pytest.approx(soft["t_hertz"], rel=0.01)
