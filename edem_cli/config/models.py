@@ -167,6 +167,8 @@ ScalarOrDistribution = Annotated[Distribution, BeforeValidator(_number_as_consta
 
 
 class Region(Strict):
+    """An axis-aligned box, m."""
+
     min: Vector3
     max: Vector3
 
@@ -215,17 +217,10 @@ class Wall(Strict):
         return n
 
 
-class Domain(Strict):
-    min: Vector3
-    max: Vector3
-    periodic: tuple[bool, bool, bool] = (False, False, False)
+class Domain(Region):
+    """The simulation box; periodic axes wrap positions and contacts (minimum image)."""
 
-    @model_validator(mode="after")
-    def _ordered(self) -> "Domain":
-        if not all(lo < hi for lo, hi in zip(self.min, self.max)):
-            raise ValueError(f"every component of min {list(self.min)} must be below max "
-                             f"{list(self.max)}")
-        return self
+    periodic: tuple[bool, bool, bool] = (False, False, False)
 
 
 class Case(Strict):
