@@ -18,6 +18,8 @@ first frame carries the initial forces. Writers run after a step, on their caden
 
 from __future__ import annotations
 
+import numpy as np
+
 from edem_cli.build import Simulation
 from edem_cli.stages import integrate
 from edem_cli.stages.contact import ContactStage
@@ -36,6 +38,8 @@ class Stepper:
         self.sim = sim
         self.contacts = contacts if contacts is not None else ContactList.empty(
             state, sim.wall_point.shape[0])
+        self.total_force = state.force_contact + state.force_electric
+        self.total_torque = state.torque_contact + state.torque_electric
         self.contact = ContactStage(state, sim)
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
@@ -45,12 +49,14 @@ class Stepper:
         contacts = detect(self.state, self.sim, self.contacts)
         self.elastic_energy = self.contact.apply(self.state, contacts)
         self.electrostatic_energy = apply_electrostatics(self.state, self.sim)
+        np.add(self.state.force_contact, self.state.force_electric, out=self.total_force)
+        np.add(self.state.torque_contact, self.state.torque_electric, out=self.total_torque)
 
     def step(self) -> None:
         """Advance by one time step."""
-        integrate.open_step(self.state, self.sim)
+        integrate.open_step(self.state, self.sim, self.total_force, self.total_torque)
         self.evaluate_forces()
-        integrate.close_step(self.state, self.sim)
+        integrate.close_step(self.state, self.sim, self.total_force, self.total_torque)
 
     def energies(self) -> dict[str, float]:
         """Energies (J) of the current state, as written to frames/energy/<name>."""

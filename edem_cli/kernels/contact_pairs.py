@@ -60,7 +60,7 @@ def _pair_forces_range(lo, hi, pairs, position, quaternion, velocity, omega_in, 
         delta = 0.0
         n = (0.0, 0.0, 0.0)
         mid = (0.0, 0.0, 0.0)
-        h1 = h2 = 0.0
+        h1 = h2 = r_star = 0.0
         if dist < bounding[i] + bounding[j] and dist > 0.0:
             e = (d0 / dist, d1 / dist, d2 / dist)
             if is_sphere[i] and is_sphere[j]:
@@ -71,6 +71,7 @@ def _pair_forces_range(lo, hi, pairs, position, quaternion, velocity, omega_in, 
                 mid = (reach * e[0], reach * e[1], reach * e[2])
                 h1 = 1.0 / bounding[i]
                 h2 = 1.0 / bounding[j]
+                r_star = bounding[i] * bounding[j] / (bounding[i] + bounding[j])
             elif (_support(quaternion[i], semi_axes[i], e)
                   + _support(quaternion[j], semi_axes[j], e)) > dist:
                 # Centre-line projections overlap: run the exact test (ellipsoid_pair).
@@ -83,6 +84,7 @@ def _pair_forces_range(lo, hi, pairs, position, quaternion, velocity, omega_in, 
                     tau1[p], tau2[p])
                 tau1[p] = t1
                 tau2[p] = t2
+                r_star = 1.0 / (h1 + h2)
         elif dist == 0.0:
             state = PATHOLOGICAL
         status[p] = state
@@ -106,7 +108,7 @@ def _pair_forces_range(lo, hi, pairs, position, quaternion, velocity, omega_in, 
         m_star = mass[i] * mass[j] / (mass[i] + mass[j])
         mi, mj = material[i], material[j]
         f, xi, u = contact_force(delta, n, v_rel, (history[p, 0], history[p, 1], history[p, 2]),
-                                 1.0 / (h1 + h2), e_star[mi, mj], g_star[mi, mj], m_star, alpha,
+                                 r_star, e_star[mi, mj], g_star[mi, mj], m_star, alpha,
                                  mu, dt, model)
         for k in range(3):
             force[p, k] = f[k]

@@ -43,7 +43,8 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
     root = np.sqrt(r_star * delta)
     k_n = 4.0 / 3.0 * e_star * root
     v_n = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
-    f_n = k_n * delta + alpha * np.sqrt(m_star * k_n) * v_n
+    eta_n = alpha * np.sqrt(m_star * k_n)
+    f_n = k_n * delta + eta_n * v_n
     vt0, vt1, vt2 = v_rel[0] - v_n * n[0], v_rel[1] - v_n * n[1], v_rel[2] - v_n * n[2]
     k_t = 8.0 * g_star * root
     limit = mu * abs(f_n)
@@ -51,13 +52,16 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
     if model == SPRING:
         # Rotate the history into the current tangent plane, keeping its length.
         xn = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2]
-        x0, x1, x2 = xi[0] - xn * n[0], xi[1] - xn * n[1], xi[2] - xn * n[2]
-        old = np.sqrt(xi[0] * xi[0] + xi[1] * xi[1] + xi[2] * xi[2])
-        new = np.sqrt(x0 * x0 + x1 * x1 + x2 * x2)
-        if new > 0.0:
-            x0, x1, x2 = x0 * old / new, x1 * old / new, x2 * old / new
+        x0, x1, x2 = xi[0], xi[1], xi[2]
+        if xn != 0.0:
+            x0, x1, x2 = x0 - xn * n[0], x1 - xn * n[1], x2 - xn * n[2]
+            new2 = x0 * x0 + x1 * x1 + x2 * x2
+            if new2 > 0.0:
+                scale = np.sqrt((new2 + xn * xn) / new2)
+                x0, x1, x2 = x0 * scale, x1 * scale, x2 * scale
         x0, x1, x2 = x0 + vt0 * dt, x1 + vt1 * dt, x2 + vt2 * dt
-        eta_t = alpha * np.sqrt(2.0 / 3.0 * m_star * k_t)
+        # alpha sqrt((2/3) m* k_t) = eta_N sqrt(4 G*/E*), since k_t/k_N = 6 G*/E*.
+        eta_t = eta_n * np.sqrt(4.0 * g_star / e_star)
         ft0 = -k_t * x0 - eta_t * vt0
         ft1 = -k_t * x1 - eta_t * vt1
         ft2 = -k_t * x2 - eta_t * vt2

@@ -17,7 +17,7 @@ x += h v.
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 # Scalar code throughout: these run for every particle every step, and small temporary arrays
 # would cost a heap allocation each.
@@ -106,12 +106,13 @@ def free_rotation(q, omega_body, inertia, h):
 
 
 @njit(cache=True)
-def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, gravity):
-    """Half-kick in place: v += h (F/m + g); Omega += h (R(q) M) / I.
+def _kick_range(lo, hi, h, velocity, omega_body, quaternion, force, torque, mass, inertia,
+                gravity):
+    """Half-kick of particles lo..hi-1 in place: v += h (F/m + g); Omega += h (R(q) M) / I.
 
     force, torque: (N, 3) totals in the inertial frame (N, N m); gravity (3,) m/s^2;
     mass (N,) kg; inertia (N, 3) principal moments kg m^2; h in s. R(q) of draft eq. 2.4."""
-    for n in range(velocity.shape[0]):
+    for n in range(lo, hi):
         for k in range(3):
             velocity[n, k] += h * (force[n, k] / mass[n] + gravity[k])
         tx, ty, tz = torque[n, 0], torque[n, 1], torque[n, 2]
@@ -130,9 +131,10 @@ def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, grav
 
 
 @njit(cache=True)
-def drift(h, position, quaternion, velocity, omega_body, inertia):
-    """Drift in place over h s: x += h v; (q, Omega) advanced as in `free_rotation`."""
-    for n in range(position.shape[0]):
+def _drift_range(lo, hi, h, position, quaternion, velocity, omega_body, inertia):
+    """Drift of particles lo..hi-1 in place over h s: x += h v; (q, Omega) advanced by the
+    free-rotation splitting (or exactly, for equal moments)."""
+    for n in range(lo, hi):
         for k in range(3):
             position[n, k] += h * velocity[n, k]
         ix, iy, iz = inertia[n, 0], inertia[n, 1], inertia[n, 2]
@@ -154,3 +156,38 @@ def drift(h, position, quaternion, velocity, omega_body, inertia):
         omega_body[n, 0] = px / ix
         omega_body[n, 1] = py / iy
         omega_body[n, 2] = pz / iz
+
+
+# Each particle is independent, so threads over contiguous chunks give the serial bits.
+CHUNKS = 64
+
+
+@njit(cache=True)
+def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, gravity):
+    """Half-kick of every particle, one thread (see _kick_range)."""
+    _kick_range(0, velocity.shape[0], h, velocity, omega_body, quaternion, force, torque,
+                mass, inertia, gravity)
+
+
+@njit(cache=True, parallel=True)
+def kick_parallel(h, velocity, omega_body, quaternion, force, torque, mass, inertia, gravity):
+    """Half-kick of every particle, threads over CHUNKS chunks (see _kick_range)."""
+    n = velocity.shape[0]
+    for c in prange(CHUNKS):
+        _kick_range(c * n // CHUNKS, (c + 1) * n // CHUNKS, h, velocity, omega_body,
+                    quaternion, force, torque, mass, inertia, gravity)
+
+
+@njit(cache=True)
+def drift(h, position, quaternion, velocity, omega_body, inertia):
+    """Drift of every particle, one thread (see _drift_range)."""
+    _drift_range(0, position.shape[0], h, position, quaternion, velocity, omega_body, inertia)
+
+
+@njit(cache=True, parallel=True)
+def drift_parallel(h, position, quaternion, velocity, omega_body, inertia):
+    """Drift of every particle, threads over CHUNKS chunks (see _drift_range)."""
+    n = position.shape[0]
+    for c in prange(CHUNKS):
+        _drift_range(c * n // CHUNKS, (c + 1) * n // CHUNKS, h, position, quaternion,
+                     velocity, omega_body, inertia)
