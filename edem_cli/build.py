@@ -257,10 +257,11 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
     e_star, g_star = derived.effective_moduli(
         chi * np.array([m.youngs_modulus for m in case.material]),
         np.array([m.poisson_ratio for m in case.material]))
+    used = np.unique(material)
     impact = case.contact.impact_velocity or derived.impact_speed_estimate(
         state.velocity, state.position, walls[0], np.asarray(case.field.gravity, float))
     safe_dt = derived.safe_time_step(state.semi_axes, density, chi * modulus, poisson,
-                                     state.mass, e_star[np.ix_(material, material)].max(),
+                                     state.mass, e_star[np.ix_(used, used)].max(),
                                      impact)
     dt = safe_dt if case.time.dt == "auto" else float(case.time.dt)
     warnings = ()

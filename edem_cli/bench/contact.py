@@ -139,7 +139,6 @@ timestep {DT}
 lattice sc {spacing} origin 0.5 0.5 0.5
 create_atoms 1 box
 set atom * diameter 0.001 density 2500
-velocity all create 1e-9 1 dist gaussian
 fix integr all nve/sphere
 thermo 0
 run 10
@@ -155,10 +154,10 @@ run {steps}
         elapsed = time.perf_counter() - start
         if result.returncode != 0:
             return None
-        for line in result.stdout.splitlines():
-            if line.startswith("Loop time of"):
-                return cells**3 * steps / float(line.split()[3])
-        return cells**3 * steps / elapsed
+        loops = [line for line in result.stdout.splitlines() if line.startswith("Loop time of")]
+        # The last loop is the timed run (the first one only sets up neighbour lists).
+        seconds = float(loops[-1].split()[3]) if loops else elapsed
+        return cells**3 * steps / seconds
 
 
 def main(argv: list[str] | None = None) -> None:
