@@ -49,14 +49,15 @@ def _stepper(data: dict) -> Stepper:
 
 def dense_gas(count: int, target_fraction: float = 0.5, seed: int = 3) -> Stepper:
     """Randomly oriented (1.0, 0.5, 0.5) mm ellipsoids in a periodic cube at the target
-    volume fraction: a dilute random gas compressed affinely in 0.5% steps, relaxing 20
-    steps after each (at e = 0.5), then given random velocities of 0.2 m/s and e = 0.9."""
+    volume fraction: a dilute random gas compressed affinely in 0.2% steps, each followed by
+    frictionless, damped relaxation until no overlap exceeds 5% of the minor semi-axis; then
+    given random velocities of 0.2 m/s with the benchmark's e = 0.9 and mu = 0.3."""
     semi = (1e-3, 5e-4, 5e-4)
     volume = 4.0 / 3.0 * np.pi * np.prod(semi)
     side = (count * 4.0 / 3.0 * np.pi * semi[0] ** 3 / 0.25) ** (1.0 / 3.0)
     data = {
         "name": "gas", "time": {"dt": DT, "steps": 1, "output_every": 10**6},
-        "contact": {"restitution": 0.5, "friction": 0.3, "allow_initial_overlap": True},
+        "contact": {"restitution": 0.9, "friction": 0.3, "allow_initial_overlap": True},
         "material": [MATERIAL],
         "population": [{"count": count, "material": "bench", "seed": seed,
                         "region": {"min": [0, 0, 0], "max": [side] * 3},
@@ -67,20 +68,25 @@ def dense_gas(count: int, target_fraction: float = 0.5, seed: int = 3) -> Steppe
     stepper = _stepper(data)
     state, sim = stepper.state, stepper.sim
     target_side = (count * volume / target_fraction) ** (1.0 / 3.0)
+    prep = dataclasses.replace(sim, damping=float(damping_ratio(0.1)), friction=0.0)
     while side > target_side:
-        factor = max(0.995, target_side / side)
+        factor = max(0.998, target_side / side)
         side *= factor
         state.position *= factor
-        state.velocity[:] = 0.0
-        state.omega_body[:] = 0.0
-        sim = dataclasses.replace(sim, box_length=np.full(3, side))
-        stepper = Stepper(state, sim, ContactList.empty(state, 0))
+        prep = dataclasses.replace(prep, box_length=np.full(3, side))
+        stepper = Stepper(state, prep, ContactList.empty(state, 0))
         stepper.evaluate_forces()
-        for _ in range(20):
-            stepper.step()
+        # Relax (frictionless, strongly damped) until overlaps are below 5% of the minor axis.
+        for _ in range(40):
+            state.velocity[:] = 0.0
+            state.omega_body[:] = 0.0
+            for _ in range(25):
+                stepper.step()
+            if stepper.contact.largest_overlap < 0.05 * semi[2]:
+                break
+    sim = dataclasses.replace(sim, box_length=np.full(3, side))
     rng = np.random.default_rng(seed)
     state.velocity[:] = rng.normal(0.0, 0.2 / np.sqrt(3), state.velocity.shape)
-    sim = dataclasses.replace(sim, damping=float(damping_ratio(0.9)))
     stepper = Stepper(state, sim, ContactList.empty(state, 0))
     stepper.evaluate_forces()
     return stepper

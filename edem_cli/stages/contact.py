@@ -48,6 +48,8 @@ class ContactStage:
         self.smallest = state.semi_axes.min(axis=1)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.parallel = state.count >= PARALLEL_FROM
+        self.largest_overlap = 0.0
+        """Deepest particle-particle overlap of the last evaluation (m)."""
 
     def apply(self, state: ParticleState, contacts: ContactList) -> float:
         """Set state.force_contact (N) and state.torque_contact (N m) for the current
@@ -92,6 +94,7 @@ class ContactStage:
     def _check_overlaps(self, state: ParticleState, pairs: np.ndarray, overlap: np.ndarray,
                         status: np.ndarray, wall_depth: np.ndarray | None) -> None:
         sim, smallest = self.sim, self.smallest
+        self.largest_overlap = float(overlap.max()) if len(pairs) else 0.0
         quick_limit = MAX_OVERLAP_FRACTION * smallest.min()
         if len(pairs) and (status.min() < 0 or overlap.max() > quick_limit):
             _check_pair_overlaps(state, sim, pairs, overlap, status, smallest)
