@@ -117,11 +117,15 @@ def time_stepper(stepper: Stepper, steps: int, repeats: int) -> dict:
             "ns_per_particle_step": median / (n * steps) * 1e9}
 
 
-def liggghts_spheres(cells: int, steps: int) -> float | None:
-    """Particle-steps/s of case (a) in LIGGGHTS (hertz/history, 1 core), if installed."""
+def liggghts_spheres(cells: int, steps: int, ranks: int = 1) -> float | None:
+    """Particle-steps/s of case (a) in LIGGGHTS (hertz/history) on `ranks` MPI ranks, if
+    installed (and mpirun, for more than one rank)."""
     binary = shutil.which("liggghts") or shutil.which("lmp_serial")
-    if binary is None:
+    mpirun = shutil.which("mpirun")
+    if binary is None or (ranks > 1 and mpirun is None):
         return None
+    command = [binary] if ranks == 1 else [mpirun, "--allow-run-as-root", "-np", str(ranks),
+                                           binary]
     spacing = 0.98e-3
     side = cells * spacing
     script = f"""
@@ -155,7 +159,7 @@ run {steps}
         with open(path, "w") as handle:
             handle.write(script)
         start = time.perf_counter()
-        result = subprocess.run([binary, "-in", path], cwd=folder, capture_output=True,
+        result = subprocess.run(command + ["-in", path], cwd=folder, capture_output=True,
                                 text=True)
         elapsed = time.perf_counter() - start
         if result.returncode != 0:
@@ -198,14 +202,15 @@ def main(argv: list[str] | None = None) -> None:
                   f"{row['ns_per_particle_step']:>10.1f} "
                   f"{row['min_s']:.3f}-{row['max_s']:.3f} s", flush=True)
     if "a" in cases:
-        peer = liggghts_spheres(20, args.steps)
-        if peer is None:
-            print("LIGGGHTS not installed (Debian package liggghts): no side-by-side run")
-        else:
-            mine = next(r for r in rows if r["case"] == "a")["particle_steps_per_s"]
-            print(f"LIGGGHTS (a) at 8000: {peer / 1e6:.3f} M p-steps/s; edem/LIGGGHTS = "
-                  f"{mine / peer:.2f}")
-
+        mine = next(r for r in rows if r["case"] == "a")["particle_steps_per_s"]
+        for ranks in (1, 2):
+            peer = liggghts_spheres(20, args.steps, ranks)
+            if peer is None:
+                print(f"LIGGGHTS on {ranks} rank(s) not available (Debian packages liggghts "
+                      "and, for 2 ranks, openmpi-bin): no side-by-side run")
+            else:
+                print(f"LIGGGHTS (a) at 8000 on {ranks} rank(s): {peer / 1e6:.3f} M p-steps/s; "
+                      f"edem/LIGGGHTS = {mine / peer:.2f}")
 
 if __name__ == "__main__":
     main()
