@@ -62,7 +62,8 @@ def _pair_forces_range(lo, hi, pairs, position, quaternion, velocity, omega_in, 
         mid = (0.0, 0.0, 0.0)
         h1 = h2 = r_star = 0.0
         if dist < bounding[i] + bounding[j] and dist > 0.0:
-            e = (d0 / dist, d1 / dist, d2 / dist)
+            inv = 1.0 / dist
+            e = (d0 * inv, d1 * inv, d2 * inv)
             if is_sphere[i] and is_sphere[j]:
                 delta = bounding[i] + bounding[j] - dist
                 state = OVERLAPPING

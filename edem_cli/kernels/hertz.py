@@ -65,9 +65,9 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
         ft0 = -k_t * x0 - eta_t * vt0
         ft1 = -k_t * x1 - eta_t * vt1
         ft2 = -k_t * x2 - eta_t * vt2
-        size = np.sqrt(ft0 * ft0 + ft1 * ft1 + ft2 * ft2)
-        if size > limit:
-            scale = limit / size
+        size2 = ft0 * ft0 + ft1 * ft1 + ft2 * ft2
+        if size2 > limit * limit:
+            scale = limit / np.sqrt(size2)
             ft0, ft1, ft2 = ft0 * scale, ft1 * scale, ft2 * scale
             if k_t > 0.0:
                 x0 = -(ft0 + eta_t * vt0) / k_t
