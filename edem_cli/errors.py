@@ -8,6 +8,11 @@ class CaseError(Exception):
 
 
 class SimulationDiverged(Exception):
-    """The state became non-finite or unphysical. Exit code 3 (last checkpoint kept)."""
+    """The state became non-finite or unphysical. Exit code 3 (last checkpoint kept).
+    `detail` says what was found, without the advice."""
 
     exit_code = 3
+
+    def __init__(self, message: str, detail: str = ""):
+        super().__init__(message)
+        self.detail = detail or message

@@ -68,11 +68,11 @@ def _assert_finite(state, sim) -> None:
     bad = ~state.is_finite()
     if bad.any():
         names = ", ".join(sim.labels[i] for i in np.flatnonzero(bad)[:5])
+        what = f"non-finite state of {names}{' and others' if bad.sum() > 5 else ''}"
         raise SimulationDiverged(
-            f"the simulation diverged at step {state.step}: non-finite state of {names}"
-            f"{' and others' if bad.sum() > 5 else ''}. The last checkpoint is kept; try a "
-            f"smaller time.dt (now {sim.dt:.3g} s, Rayleigh-based safe step "
-            f"{sim.safe_dt:.3g} s).")
+            f"the simulation diverged at step {state.step}: {what}. The last checkpoint is "
+            f"kept; try a smaller time.dt (now {sim.dt:.3g} s, safe estimate "
+            f"{sim.safe_dt:.3g} s).", detail=what)
 
 
 class _StopFlag:
@@ -140,13 +140,22 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
         contacts = None
         if overwrite:
             run_folder.clear(folder)
+    stepper = Stepper(state, sim, contacts)
+    if not resume:
+        try:
+            stepper.evaluate_forces()
+            _assert_finite(state, sim)
+        except SimulationDiverged as exc:
+            raise CaseError(f"the initial state cannot be simulated: {exc.detail} at step 0. "
+                            "Start from a state with shallower overlaps (contact."
+                            "allow_initial_overlap accepts overlaps of up to 30% of the "
+                            "smaller semi-axis).") from None
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "case.toml").write_text(case_toml, encoding="utf-8")
     log = RunLog(folder / "log.txt")
     log.write(f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
               f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
               f"steps={state.step}->{sim.steps}")
-    stepper = Stepper(state, sim, contacts)
     for warning in sim.warnings:
         log.write(f"warning: {warning}")
         if warn is not None:
@@ -159,10 +168,6 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
                                          case_toml)
     else:
         writer = TrajectoryWriter.create(folder / "trajectory.h5", state, sim.dt, case_toml)
-        stepper.evaluate_forces()
-        _assert_finite(state, sim)
-        writer.append(state, 0.0, stepper.energies())
-        write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt, case_toml)
     first_step = state.step
     started = clock.perf_counter()
     last_report = started
@@ -172,6 +177,10 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
         write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt, case_toml)
 
     try:
+        if not resume:
+            writer.append(state, 0.0, stepper.energies())
+            write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt,
+                             case_toml)
         with _StopFlag() as stop:
             while state.step < sim.steps:
                 stepper.step()

@@ -35,7 +35,7 @@ def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiv
                   "speeds; raise youngs_modulus, or set contact.impact_velocity to the real "
                   "impact speed so that dt = \"auto\" resolves it")
     return SimulationDiverged(f"the simulation diverged at step {state.step + 1}: {what}. The "
-                              f"last checkpoint is kept; {advice}.")
+                              f"last checkpoint is kept; {advice}.", detail=what)
 
 
 class ContactStage:

@@ -42,3 +42,16 @@ def test_auto_dt_keeps_the_same_collision_stable(tmp_path):
     result = run_edem(tmp_path, "run", "case.toml", "--set", "time.steps=3000")
     assert result.returncode == 0, result.stderr
     assert "warning" not in result.stderr
+
+
+def test_too_deep_initial_overlap_is_bad_input_and_writes_nothing(tmp_path):
+    """allow_initial_overlap accepts shallow overlaps only: a 40% overlap at step 0 is an
+    input error (exit 2, no run folder), not a divergence."""
+    text = case_text(steps=5, particles=[
+        particle(semi_axes=[1e-3] * 3, position=[0.0, 0.0, 0.0]),
+        particle(semi_axes=[1e-3] * 3, position=[1.2e-3, 0.0, 0.0])])
+    write(tmp_path / "case.toml", text + "\n[contact]\nallow_initial_overlap = true\n")
+    result = run_edem(tmp_path, "run", "case.toml")
+    assert result.returncode == 2, result.stderr
+    assert "initial state" in result.stderr and "particle[0] and particle[1]" in result.stderr
+    assert not (tmp_path / "runs").exists() or not any((tmp_path / "runs").iterdir())
