@@ -24,12 +24,12 @@ def ellipsoid_inertia(semi_axes: np.ndarray, mass: np.ndarray) -> np.ndarray:
                                                   s2[:, 0] + s2[:, 1]))
 
 
-def rayleigh_time(smallest_semi_axis: float, density: float, youngs_modulus: float,
-                  poisson_ratio: float) -> float:
+def rayleigh_time(smallest_semi_axis, density, youngs_modulus, poisson_ratio):
     """Rayleigh-wave crossing time pi R sqrt(rho/G) / (0.1631 nu + 0.8766) (s), with the shear
-    modulus G = E / (2 (1 + nu)) and R the smallest semi-axis (PHYSICS.md section 4)."""
+    modulus G = E / (2 (1 + nu)) and R the smallest semi-axis (PHYSICS.md section 4). Scalars
+    or arrays of one shape."""
     shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    return math.pi * smallest_semi_axis * math.sqrt(density / shear) / (
+    return np.pi * smallest_semi_axis * np.sqrt(density / shear) / (
         0.1631 * poisson_ratio + 0.8766)
 
 
@@ -77,9 +77,7 @@ def safe_time_step(semi_axes: np.ndarray, density: np.ndarray, youngs_modulus: n
     own kind at its flattest point (m* = m/2, R* = 1/(2 H_min), H_min the smallest mean
     curvature, on its flat sides), and the largest E*. Without an impact speed only the
     Rayleigh bound applies."""
-    shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    times = np.pi * semi_axes.min(axis=1) * np.sqrt(density / shear) / (
-        0.1631 * poisson_ratio + 0.8766)
+    times = rayleigh_time(semi_axes.min(axis=1), density, youngs_modulus, poisson_ratio)
     dt = RAYLEIGH_FRACTION * float(times.min())
     if impact_speed > 0.0:
         r_star = 1.0 / (2.0 * smallest_mean_curvature(semi_axes))

@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli import __version__  # noqa: F401  (keeps the package importable first)
-
 MATERIAL = {"name": "bench", "density": 2500.0, "youngs_modulus": 1e7, "poisson_ratio": 0.25}
 DT = 1e-6
 

@@ -17,12 +17,11 @@ from edem_cli.errors import SimulationDiverged
 from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
 from edem_cli.kernels.quaternion import to_inertial
+from edem_cli.stages import PARALLEL_FROM
 from edem_cli.stages.detect import ContactList
 from edem_cli.state import ParticleState
 
 MAX_OVERLAP_FRACTION = 0.3
-PARALLEL_FROM = 2048
-"""Loops over fewer items than this run on one thread (thread start-up would dominate)."""
 
 
 def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiverged:

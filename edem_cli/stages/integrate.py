@@ -6,10 +6,9 @@ import numpy as np
 
 from edem_cli.build import Simulation
 from edem_cli.kernels import integrate as kernels
+from edem_cli.stages import PARALLEL_FROM
 from edem_cli.state import ParticleState
 
-PARALLEL_FROM = 2048
-"""Systems of fewer particles integrate on one thread (thread start-up would dominate)."""
 
 
 def _kick(state: ParticleState, sim: Simulation, h: float, force: np.ndarray,
