@@ -131,16 +131,17 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
             raise CaseError(f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
                             f"{checkpoint.state.step}; give at least that many steps")
         state = checkpoint.state
-        contacts = ContactList.from_arrays(checkpoint.contacts, state)
+        contacts = ContactList.from_arrays(checkpoint.stages["contacts"], state)
+        held = checkpoint.stages.get("electrostatics")
         if state.step == sim.steps:
             return RunSummary(folder=folder, particles=state.count, first_step=state.step,
                               last_step=state.step, dt=sim.dt, wall_seconds=0.0,
                               frames=run_folder.frame_count(folder))
     else:
-        contacts = None
+        contacts = held = None
         if overwrite:
             run_folder.clear(folder)
-    stepper = Stepper(state, sim, contacts)
+    stepper = Stepper(state, sim, contacts, held)
     if not resume:
         try:
             stepper.evaluate_forces()
@@ -167,27 +168,29 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
         writer = TrajectoryWriter.reopen(folder / "trajectory.h5", state.step, every_output,
                                          case_toml)
     else:
-        writer = TrajectoryWriter.create(folder / "trajectory.h5", state, sim.dt, case_toml)
+        writer = TrajectoryWriter.create(folder / "trajectory.h5", state, sim.dt, case_toml,
+                                         stepper.electrostatics.surface())
     first_step = state.step
     started = clock.perf_counter()
     last_report = started
 
     def save() -> None:
         writer.flush()
-        write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt, case_toml)
+        write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
 
     try:
         if not resume:
-            writer.append(state, 0.0, stepper.energies())
-            write_checkpoint(checkpoint_path, state, stepper.contacts.arrays(), sim.dt,
-                             case_toml)
+            writer.append(state, 0.0, stepper.energies(),
+                          stepper.electrostatics.surface_charge())
+            write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
         with _StopFlag() as stop:
             while state.step < sim.steps:
                 stepper.step()
                 if not (np.isfinite(state.position).all() and np.isfinite(state.velocity).all()):
                     _assert_finite(state, sim)
                 if state.step % every_output == 0 or state.step == sim.steps:
-                    writer.append(state, state.step * sim.dt, stepper.energies())
+                    writer.append(state, state.step * sim.dt, stepper.energies(),
+                                  stepper.electrostatics.surface_charge())
                 if state.step % every_checkpoint == 0 and state.step < sim.steps:
                     _assert_finite(state, sim)
                     save()

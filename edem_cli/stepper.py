@@ -24,7 +24,7 @@ from edem_cli.build import Simulation
 from edem_cli.stages import integrate
 from edem_cli.stages.contact import ContactStage
 from edem_cli.stages.detect import ContactList, detect
-from edem_cli.stages.electrostatics import apply_electrostatics
+from edem_cli.stages.electrostatics import ElectrostaticStage
 from edem_cli.state import ParticleState
 
 
@@ -33,7 +33,8 @@ class Stepper:
     evaluation."""
 
     def __init__(self, state: ParticleState, sim: Simulation,
-                 contacts: ContactList | None = None):
+                 contacts: ContactList | None = None,
+                 electrostatics: dict[str, np.ndarray] | None = None):
         self.state = state
         self.sim = sim
         self.contacts = contacts if contacts is not None else ContactList.empty(
@@ -41,6 +42,7 @@ class Stepper:
         self.total_force = state.force_contact + state.force_electric
         self.total_torque = state.torque_contact + state.torque_electric
         self.contact = ContactStage(state, sim)
+        self.electrostatics = ElectrostaticStage(state, sim, electrostatics)
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
 
@@ -48,7 +50,7 @@ class Stepper:
         """detect -> contact -> electrostatics at the current positions."""
         contacts = detect(self.state, self.sim, self.contacts)
         self.elastic_energy = self.contact.apply(self.state, contacts)
-        self.electrostatic_energy = apply_electrostatics(self.state, self.sim)
+        self.electrostatic_energy = self.electrostatics.apply(self.state)
         np.add(self.state.force_contact, self.state.force_electric, out=self.total_force)
         np.add(self.state.torque_contact, self.state.torque_electric, out=self.total_torque)
 
@@ -57,6 +59,11 @@ class Stepper:
         integrate.open_step(self.state, self.sim, self.total_force, self.total_torque)
         self.evaluate_forces()
         integrate.close_step(self.state, self.sim, self.total_force, self.total_torque)
+
+    def stage_arrays(self) -> dict[str, dict[str, np.ndarray]]:
+        """The arrays a checkpoint must keep to continue bit for bit, per stage."""
+        return {"contacts": self.contacts.arrays(),
+                "electrostatics": self.electrostatics.arrays()}
 
     def energies(self) -> dict[str, float]:
         """Energies (J) of the current state, as written to frames/energy/<name>."""

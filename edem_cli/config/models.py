@@ -76,7 +76,12 @@ class Electrostatics(Strict):
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
     backend: Literal["auto", "direct", "fmm"] = "auto"
     update_every: Annotated[int, Field(ge=1)] = 1
+    """Solve every this many steps; forces, torques and energy are held in between."""
+    local_refinement: bool = True
+    """Split patches near another body into 4 or 16 children for the solve (accuracy at
+    close range; see bem/layout.py)."""
     write_surface_charge: bool = False
+    """Write the meshes and every coarse patch's total charge density to the trajectory."""
 
 
 class Material(Strict):

@@ -1,7 +1,8 @@
 """Checkpoints: the complete state needed to continue a run bit for bit (DESIGN.md rule 5).
 
-`checkpoint.h5` holds every array of the ParticleState, the contact list with its history,
-the step, dt and the resolved case.
+`checkpoint.h5` holds every array of the ParticleState, one group per stage that keeps state
+between steps (`contacts`: the contact list with its history; `electrostatics`: the warm start
+and the held energy), the step, dt and the resolved case.
 It is written to a temporary file in the same folder and moved into place with os.replace, so
 a reader only ever sees a complete checkpoint.
 """
@@ -25,16 +26,16 @@ FORMAT_VERSION = 1
 @dataclass
 class Checkpoint:
     state: ParticleState
-    contacts: dict[str, np.ndarray]
-    """The contact list's arrays (stages.detect.ContactList.arrays)."""
+    stages: dict[str, dict[str, np.ndarray]]
+    """Per stage, its arrays (stepper.Stepper.stage_arrays)."""
     dt: float
     case_toml: str
     edem_version: str
 
 
-def write_checkpoint(path: Path, state: ParticleState, contacts: dict[str, np.ndarray],
-                     dt: float, case_toml: str) -> None:
-    """Atomically write `state` and the contact arrays to `path`."""
+def write_checkpoint(path: Path, state: ParticleState,
+                     stages: dict[str, dict[str, np.ndarray]], dt: float, case_toml: str) -> None:
+    """Atomically write `state` and the stages' arrays to `path`."""
     temporary = path.with_name(path.name + ".tmp")
     with h5py.File(temporary, "w") as file:
         file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
@@ -43,9 +44,10 @@ def write_checkpoint(path: Path, state: ParticleState, contacts: dict[str, np.nd
         group = file.create_group("state")
         for name, array in state.arrays().items():
             group.create_dataset(name, data=array)
-        group = file.create_group("contacts")
-        for name, array in contacts.items():
-            group.create_dataset(name, data=array)
+        for stage, arrays in stages.items():
+            group = file.create_group(stage)
+            for name, array in arrays.items():
+                group.create_dataset(name, data=array)
     with open(temporary, "rb+") as handle:
         os.fsync(handle.fileno())
     os.replace(temporary, path)
@@ -61,7 +63,10 @@ def read_checkpoint(path: Path) -> Checkpoint:
                              f"{file.attrs['format_version']}; this edem reads {FORMAT_VERSION}")
         arrays = {name: np.asarray(dataset[()]) for name, dataset in file["state"].items()}
         state = ParticleState(**arrays, step=int(file.attrs["step"]))
-        contacts = {name: np.asarray(dataset[()]) for name, dataset in file["contacts"].items()}
-        return Checkpoint(state=state, contacts=contacts, dt=float(file.attrs["dt"]),
+        stages = {stage: {name: np.asarray(dataset[()]) for name, dataset in group.items()}
+                  for stage, group in file.items() if stage != "state"}
+        if "contacts" not in stages:
+            raise ValueError(f"{path} has no contact list")
+        return Checkpoint(state=state, stages=stages, dt=float(file.attrs["dt"]),
                           case_toml=str(file.attrs["case_toml"]),
                           edem_version=str(file.attrs["edem_version"]))

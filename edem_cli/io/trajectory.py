@@ -5,6 +5,13 @@ dt; particles/{semi_axes, mass, inertia, charge, permittivity, material}; frames
 frames/time (T,), frames/{position, velocity, angular_velocity, force_contact, force_electric,
 torque_contact, torque_electric} (T, N, 3), frames/quaternion (T, N, 4) and
 frames/energy/<name> (T,). Frames grow along T as the run proceeds.
+
+With `[electrostatics] write_surface_charge`, also surface/mesh_<k>/{vertices (V, 3), triangles
+(T_k, 3)}: each distinct shape's mesh in the particle frame, normalised to a smallest semi-axis
+of 1; surface/{particle, mesh, scale, patch_start}: for each meshed particle its index, its mesh
+k, the scale (m) to multiply the vertices by, and where its patches start in
+frames/surface_charge (T, C), the total (free + induced) charge density of every patch, C/m^2.
+A patch's position is R(q)^T scale vertex + x_c (PHYSICS.md section 1).
 """
 
 from __future__ import annotations
@@ -41,9 +48,10 @@ class TrajectoryWriter:
         self.frames = file["frames"]
 
     @classmethod
-    def create(cls, path: Path, state: ParticleState, dt: float,
-               case_toml: str) -> "TrajectoryWriter":
-        """A new, empty trajectory for the particles of `state`."""
+    def create(cls, path: Path, state: ParticleState, dt: float, case_toml: str,
+               surface: dict[str, np.ndarray] | None = None) -> "TrajectoryWriter":
+        """A new, empty trajectory for the particles of `state`; `surface` (see the module
+        docstring) adds the surface-charge datasets."""
         file = h5py.File(path, "w")
         file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
                            "edem_version": __version__, "case_toml": case_toml, "dt": dt})
@@ -63,6 +71,13 @@ class TrajectoryWriter:
         for name in ENERGY_NAMES:
             energy.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64,
                                   chunks=(256,))
+        if surface is not None:
+            group = file.create_group("surface")
+            for name, value in surface.items():
+                group.create_dataset(name, data=value)
+            count = int(surface["patch_start"][-1])
+            frames.create_dataset("surface_charge", shape=(0, count), maxshape=(None, count),
+                                  dtype=np.float64, chunks=(1, max(count, 1)))
         return cls(file)
 
     @classmethod
@@ -95,6 +110,8 @@ class TrajectoryWriter:
             yield self.frames[name]
         for name in ENERGY_NAMES:
             yield self.frames["energy"][name]
+        if "surface_charge" in self.frames:
+            yield self.frames["surface_charge"]
 
     @property
     def frame_count(self) -> int:
@@ -104,7 +121,8 @@ class TrajectoryWriter:
     def last_step(self) -> int | None:
         return int(self.frames["step"][-1]) if self.frame_count else None
 
-    def append(self, state: ParticleState, time: float, energies: dict[str, float]) -> None:
+    def append(self, state: ParticleState, time: float, energies: dict[str, float],
+               surface_charge: np.ndarray | None = None) -> None:
         """Write the current state as the next frame."""
         t = self.frame_count
         self._resize(t + 1)
@@ -114,6 +132,8 @@ class TrajectoryWriter:
             self.frames[name][t] = value
         for name in ENERGY_NAMES:
             self.frames["energy"][name][t] = energies[name]
+        if surface_charge is not None and "surface_charge" in self.frames:
+            self.frames["surface_charge"][t] = surface_charge
 
     def flush(self) -> None:
         self.file.flush()

@@ -1,18 +1,106 @@
-"""Electrostatics stage: forces and torques from free and induced surface charges.
+"""Electrostatics stage: forces and torques from free and induced surface charges (edem_cli.bem).
 
-The boundary-element solve lands with the electrostatics issue; until then the electric
-forces are zero. The stage owns state.force_electric and state.torque_electric and returns
-the electrostatic energy (J).
+The stage owns state.force_electric and state.torque_electric and returns the electrostatic
+energy (J). It solves at step 0 and then every `update_every` steps; in between the forces,
+torques and energy of the last solve are held. When `[contact] stiffness_scale` = chi < 1,
+every electrostatic force, torque and energy is multiplied by chi^(2/5) (draft eq. B6,
+PHYSICS.md section 7), at all separations: that keeps the dimensionless electrostatic force
+of a contact unchanged, while the approach from afar is sped up by the same factor.
 """
 
 from __future__ import annotations
 
+import os
+from pathlib import Path
+
+import numpy as np
+
 from edem_cli.build import Simulation
+from edem_cli.errors import SimulationDiverged
 from edem_cli.state import ParticleState
 
 
-def apply_electrostatics(state: ParticleState, sim: Simulation) -> float:
-    """Set electric forces (N) and torques (N m); return the electrostatic energy."""
-    state.force_electric[:] = 0.0
-    state.torque_electric[:] = 0.0
-    return 0.0
+def mesh_cache_dir() -> Path:
+    """Where surface meshes are cached: $EDEM_CACHE_DIR, else $XDG_CACHE_HOME/edem/meshes, else
+    ~/.cache/edem/meshes."""
+    if os.environ.get("EDEM_CACHE_DIR"):
+        return Path(os.environ["EDEM_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "edem" / "meshes"
+
+
+class ElectrostaticStage:
+    def __init__(self, state: ParticleState, sim: Simulation,
+                 held: dict[str, np.ndarray] | None = None):
+        config = sim.case.electrostatics
+        self.update_every = config.update_every
+        self.scale = sim.electric_force_scale
+        self.labels = sim.labels
+        self.write_surface_charge = config.write_surface_charge
+        self.solver = None
+        self.energy = 0.0
+        self.solved_step = -1
+        self.last = None
+        """The last bem.Solution (None before the first solve or after a resume)."""
+        if config.enabled:
+            from edem_cli.bem import InducedCharge
+
+            self.solver = InducedCharge(
+                state.semi_axes, state.charge, state.permittivity,
+                sim.case.medium.permittivity, sim.external_field,
+                config.patches_per_unit_sphere, config.tolerance, config.backend,
+                config.local_refinement, mesh_cache_dir())
+        if held and self.solver is not None:
+            self.solver.bound_density = np.array(held["bound_density"], dtype=float)
+            self.energy = float(held["energy"][0])
+            self.solved_step = int(held["solved_step"][0])
+
+    def apply(self, state: ParticleState) -> float:
+        """Set electric forces (N) and torques (N m) at the current state; return the energy."""
+        if self.solver is None or not self.solver.active:
+            state.force_electric[:] = 0.0
+            state.torque_electric[:] = 0.0
+            return 0.0
+        due = self.solved_step < 0 or state.step % self.update_every == 0
+        if not due or self.solved_step == state.step:
+            return self.energy
+        solution = self.solver.solve(state.position, state.quaternion)
+        if not solution.report.converged:
+            raise SimulationDiverged(
+                f"the induced-charge solve did not converge at step {state.step} (relative "
+                f"residual {solution.report.residual:.2e} after {solution.report.iterations} "
+                "GMRES iterations); bodies may overlap too deeply. The last checkpoint is "
+                "kept.", detail="induced-charge solve did not converge")
+        np.multiply(solution.force, self.scale, out=state.force_electric)
+        np.multiply(solution.torque, self.scale, out=state.torque_electric)
+        self.energy = solution.energy * self.scale
+        self.solved_step = state.step
+        self.last = solution
+        return self.energy
+
+    def surface(self) -> dict[str, np.ndarray] | None:
+        """The static surface datasets of the trajectory (io/trajectory.py), or None unless
+        write_surface_charge is set."""
+        if self.solver is None or not self.write_surface_charge:
+            return None
+        bodies = self.solver.bodies
+        out = {"particle": bodies.meshed, "mesh": bodies.shape, "scale": bodies.scale,
+               "patch_start": bodies.coarse_start}
+        for k, mesh in enumerate(bodies.meshes):
+            out[f"mesh_{k}/vertices"] = np.asarray(mesh.vertices)
+            out[f"mesh_{k}/triangles"] = np.asarray(mesh.triangles)
+        return out
+
+    def surface_charge(self) -> np.ndarray | None:
+        """(C,) total charge density (C/m^2) of every coarse patch at the last solve."""
+        if self.solver is None or not self.write_surface_charge:
+            return None
+        return self.solver.coarse_free_density() + self.solver.bound_density
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """What a checkpoint keeps: the warm start, the held energy and the step it was
+        solved at (the held forces are in the state)."""
+        if self.solver is None:
+            return {}
+        return {"bound_density": self.solver.bound_density,
+                "energy": np.array([self.energy]), "solved_step": np.array([self.solved_step])}

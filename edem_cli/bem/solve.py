@@ -1,0 +1,168 @@
+"""The boundary-element system for the total surface charge and its GMRES solve.
+
+With sigma = sigma_f + sigma_b the total density on each patch, the corrected equation of
+PHYSICS.md section 5 (medium-scaled form: kt = kappa_p/kappa_m, kbar = (kt + 1)/2,
+dkappa = 1 - kt, eps = eps0 kappa_m) plus kbar sigma_f + dkappa eps E_f . n on both sides is
+
+    kbar_i sigma_i + dkappa_i [ sum_{j != i} n_i . I_ij a_j sigma_j + s_i sigma_i ]
+        = sigma_f,i - dkappa_i eps (E_ext + E_points)(r_i) . n_i,
+
+I_ij = (r_i - r_j)/(4 pi |r_i - r_j|^3), s_i = H_i sqrt(a_i/pi)/4 the curvature self-term and
+E_points the field of the point charges. The operator is linear in sigma. GMRES (right
+preconditioned, restarted) stops at ||b - A sigma|| <= tolerance ||b||, the true residual.
+
+Preconditioner: block Jacobi with each (shape, kt)'s own coarse intra-particle block, the same
+in the particle frame for every body of that shape, inverted once. Refined patches are
+restricted to their parent (area-weighted mean), the block inverse applied, the result
+prolonged to the children, and the children's deviation from their parent scaled by the
+inverse diagonal.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from edem_cli.bem.layout import Bodies, Patches
+from edem_cli.bem.backends import columns
+from edem_cli.kernels.coulomb import block_normal_field, normal_field
+
+RESTART = 60
+MAX_ITERATIONS = 600
+
+
+@dataclass
+class SolveReport:
+    iterations: int
+    residual: float
+    """Final ||b - A x|| / ||b||."""
+    converged: bool
+
+
+class ShapeBlocks:
+    """Per (shape, kt) group, fixed for the run: the coarse intra-particle block of the normal
+    field with the self-terms on its diagonal, Nself (P, P), in the normalised particle frame
+    (it is scale-invariant), and the inverse of kbar I + dkappa Nself; plus the coarse indices
+    of the group's bodies."""
+
+    def __init__(self, bodies: Bodies):
+        self.groups = []
+        self.bodies = bodies
+        key = np.column_stack((bodies.shape.astype(float), bodies.kt))
+        for shape, kt in np.unique(key, axis=0):
+            members = np.flatnonzero((bodies.shape == shape) & (bodies.kt == kt))
+            mesh = bodies.meshes[int(shape)]
+            block = block_normal_field(*columns(mesh.centre), *columns(mesh.normal),
+                                       np.asarray(mesh.area))
+            block[np.diag_indices_from(block)] = (mesh.mean_curvature
+                                                  * np.sqrt(mesh.area / np.pi) / 4.0)
+            system = (1.0 - kt) * block
+            system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
+            self.groups.append((members, block.T.copy(), np.linalg.inv(system).T.copy()))
+
+    def plan(self, patches: Patches) -> "SolvePlan":
+        return SolvePlan(self, patches)
+
+
+class SolvePlan:
+    """The operator and preconditioner for one patch set. Bodies whose patches are their coarse
+    mesh use the fixed blocks (batched matrix products); refined bodies are summed directly."""
+
+    def __init__(self, blocks: ShapeBlocks, patches: Patches):
+        self.patches = patches
+        start = patches.body_start
+        plain = np.diff(start) == np.diff(blocks.bodies.coarse_start)  # no patch refined
+        self.groups = []
+        for members, block_t, inverse_t in blocks.groups:
+            size = block_t.shape[0]
+            self.groups.append((
+                (start[members][:, None] + np.arange(size)).ravel(),
+                (blocks.bodies.coarse_start[members][:, None] + np.arange(size)).ravel(),
+                plain[members].repeat(size), size, block_t, inverse_t))
+        self.refined_rows = np.flatnonzero(~plain[patches.body])
+        self.coarse_count = blocks.bodies.coarse_count
+        self.diagonal = patches.kbar + patches.dkappa * patches.self_term
+        weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
+        self.coarse_weight = np.where(weight > 0, weight, 1.0)
+
+    def own_normal_field(self, sigma: np.ndarray) -> np.ndarray:
+        """(M,) normal field at each patch of its own body's charges, self-term included."""
+        p = self.patches
+        out = np.empty(p.count)
+        for rows, _, plain, size, block_t, _ in self.groups:
+            rows = rows[plain]
+            out[rows] = (sigma[rows].reshape(-1, size) @ block_t).ravel()
+        if self.refined_rows.size:
+            part = np.empty(self.refined_rows.size)
+            normal_field(*columns(p.position), *columns(p.normal), sigma * p.area, p.body,
+                         p.body_start, self.refined_rows, True, part)
+            out[self.refined_rows] = part + p.self_term[self.refined_rows] * sigma[
+                self.refined_rows]
+        return out
+
+    def apply(self, backend, sigma: np.ndarray) -> np.ndarray:
+        """A sigma (see the module docstring)."""
+        p = self.patches
+        field = backend.normal_field(p.position, p.normal, sigma * p.area, p.body, p.body_start)
+        field += p.self_term * sigma if backend.sums_own_body else self.own_normal_field(sigma)
+        return p.kbar * sigma + p.dkappa * field
+
+    def precondition(self, residual: np.ndarray) -> np.ndarray:
+        p = self.patches
+        coarse = np.bincount(p.parent, weights=residual * p.area,
+                             minlength=self.coarse_count) / self.coarse_weight
+        solved = np.empty_like(coarse)
+        for _, index, _, size, _, inverse_t in self.groups:
+            solved[index] = (coarse[index].reshape(-1, size) @ inverse_t).ravel()
+        return solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
+
+
+def gmres(operator, preconditioner, rhs: np.ndarray, guess: np.ndarray, tolerance: float,
+          restart: int = RESTART, max_iterations: int = MAX_ITERATIONS):
+    """Right-preconditioned restarted GMRES (Saad & Schultz 1986) with modified Gram-Schmidt
+    and Givens rotations. Returns (x, SolveReport)."""
+    norm_b = np.linalg.norm(rhs)
+    x = guess.copy()
+    if norm_b == 0.0:
+        return np.zeros_like(rhs), SolveReport(0, 0.0, True)
+    iterations = 0
+    r = rhs - operator(x)
+    beta = np.linalg.norm(r)
+    while beta > tolerance * norm_b and iterations < max_iterations:
+        m = min(restart, max_iterations - iterations)
+        basis = np.empty((m + 1, rhs.size))
+        basis[0] = r / beta
+        hessenberg = np.zeros((m + 1, m))
+        cs, sn = np.zeros(m), np.zeros(m)
+        g = np.zeros(m + 1)
+        g[0] = beta
+        zs = []
+        k = 0
+        for k in range(m):
+            z = preconditioner(basis[k])
+            zs.append(z)
+            w = operator(z)
+            for i in range(k + 1):
+                hessenberg[i, k] = w @ basis[i]
+                w -= hessenberg[i, k] * basis[i]
+            next_norm = np.linalg.norm(w)
+            hessenberg[k + 1, k] = next_norm
+            if next_norm > 0.0:
+                basis[k + 1] = w / next_norm
+            for i in range(k):
+                a, b = hessenberg[i, k], hessenberg[i + 1, k]
+                hessenberg[i, k], hessenberg[i + 1, k] = cs[i] * a + sn[i] * b, -sn[i] * a + cs[i] * b
+            denom = np.hypot(hessenberg[k, k], hessenberg[k + 1, k])
+            cs[k], sn[k] = hessenberg[k, k] / denom, hessenberg[k + 1, k] / denom
+            hessenberg[k, k], hessenberg[k + 1, k] = denom, 0.0
+            g[k + 1], g[k] = -sn[k] * g[k], cs[k] * g[k]
+            iterations += 1
+            if abs(g[k + 1]) <= tolerance * norm_b or next_norm == 0.0:
+                break  # converged, or the Krylov space is invariant (exact solution)
+        n = k + 1
+        y = np.linalg.solve(np.triu(hessenberg[:n, :n]), g[:n])
+        x += np.asarray(zs).T @ y
+        r = rhs - operator(x)
+        beta = np.linalg.norm(r)
+    return x, SolveReport(iterations, beta / norm_b, bool(beta <= tolerance * norm_b))

@@ -1,0 +1,1 @@
+"""The `edem validate` benchmark cases."""

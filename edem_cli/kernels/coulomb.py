@@ -1,0 +1,112 @@
+"""Direct Coulomb sums for the boundary-element solve (PHYSICS.md section 5).
+
+Kernel units: a charge q_j at r_j gives the field q_j (r - r_j) / (4 pi |r - r_j|^3) and the
+potential q_j / (4 pi |r - r_j|); divide by eps = eps0 kappa_m for SI (V/m, V). Charges are
+stored body by body: body b owns sources start[b]:start[b + 1], and `body` (M,) names each
+one's body. Every sum runs either over the target's OWN body (own=True) or over all OTHER
+bodies (own=False); a source at the target's own position (its own patch) is skipped, the
+patch self-terms being added by the caller. Coordinates come as separate x, y, z arrays so the
+inner loops vectorise. Each target is summed by one thread in source order, so the results do
+not depend on the thread count (DESIGN.md rule 8).
+"""
+
+import numpy as np
+from numba import njit, prange
+
+INV_FOUR_PI = 1.0 / (4.0 * np.pi)
+
+
+@njit(cache=True, fastmath=True, inline="always")
+def _inverse_distance(dx, dy, dz):
+    r2 = dx * dx + dy * dy + dz * dz
+    return 1.0 / np.sqrt(r2) if r2 > 0.0 else 0.0
+
+
+@njit(cache=True, inline="always")
+def _ranges(i, body, start, own, m):
+    """The one or two source ranges (lo1, hi1, lo2, hi2) summed for target i."""
+    b = body[i]
+    if own:
+        return start[b], start[b + 1], 0, 0
+    return 0, start[b], start[b + 1], m
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def normal_field(x, y, z, nx, ny, nz, charge, body, start, rows, own, out):
+    """out[r] = n_i . sum_j q_j (r_i - r_j) / (4 pi |r_i - r_j|^3) for each target i = rows[r],
+    over its own body's sources or all other bodies' (`own`); the operator's off-diagonal
+    part."""
+    m = x.shape[0]
+    for r in prange(rows.shape[0]):
+        i = rows[r]
+        xi, yi, zi = x[i], y[i], z[i]
+        ax, ay, az = nx[i], ny[i], nz[i]
+        lo1, hi1, lo2, hi2 = _ranges(i, body, start, own, m)
+        total = 0.0
+        for j in range(lo1, hi1):
+            dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+            inv = _inverse_distance(dx, dy, dz)
+            total += charge[j] * (ax * dx + ay * dy + az * dz) * inv * inv * inv
+        for j in range(lo2, hi2):
+            dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+            inv = _inverse_distance(dx, dy, dz)
+            total += charge[j] * (ax * dx + ay * dy + az * dz) * inv * inv * inv
+        out[r] = total * INV_FOUR_PI
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def field_and_potential(x, y, z, charge, body, start, own, field, potential):
+    """field (M, 3) and potential (M,) at every source position from its own body's charges or
+    all other bodies' (`own`)."""
+    m = x.shape[0]
+    for i in prange(m):
+        xi, yi, zi = x[i], y[i], z[i]
+        lo1, hi1, lo2, hi2 = _ranges(i, body, start, own, m)
+        ex = ey = ez = phi = 0.0
+        for lo, hi in ((lo1, hi1), (lo2, hi2)):
+            for j in range(lo, hi):
+                dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+                inv = _inverse_distance(dx, dy, dz)
+                w = charge[j] * inv
+                phi += w
+                w *= inv * inv
+                ex += w * dx
+                ey += w * dy
+                ez += w * dz
+        field[i, 0] = ex * INV_FOUR_PI
+        field[i, 1] = ey * INV_FOUR_PI
+        field[i, 2] = ez * INV_FOUR_PI
+        potential[i] = phi * INV_FOUR_PI
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def field_at_targets(tx, ty, tz, sx, sy, sz, charge, field):
+    """field (T, 3) += sum_j q_j (t - s_j) / (4 pi |t - s_j|^3) at targets from all sources."""
+    for i in prange(tx.shape[0]):
+        xi, yi, zi = tx[i], ty[i], tz[i]
+        ex = ey = ez = 0.0
+        for j in range(sx.shape[0]):
+            dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
+            inv = _inverse_distance(dx, dy, dz)
+            w = charge[j] * inv * inv * inv
+            ex += w * dx
+            ey += w * dy
+            ez += w * dz
+        field[i, 0] += ex * INV_FOUR_PI
+        field[i, 1] += ey * INV_FOUR_PI
+        field[i, 2] += ez * INV_FOUR_PI
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def block_normal_field(x, y, z, nx, ny, nz, area):
+    """The dense (P, P) matrix N_ij = n_i . (r_i - r_j) a_j / (4 pi |r_i - r_j|^3), zero on
+    the diagonal: one shape's intra-particle block of the operator (particle frame)."""
+    p = x.shape[0]
+    block = np.empty((p, p))
+    for i in prange(p):
+        for j in range(p):
+            dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
+            inv = _inverse_distance(dx, dy, dz)
+            block[i, j] = (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv * area[j] \
+                * INV_FOUR_PI
+    return block
