@@ -43,6 +43,8 @@ class InducedCharge:
                                               medium_permittivity, patches_per_unit_sphere,
                                               cache_dir)
         self.charge = np.asarray(charge, dtype=float)
+        self.radius = np.asarray(semi_axes, dtype=float)[self.bodies.meshed].max(axis=1) \
+            if self.bodies.meshed.size else np.zeros(0)
         self.count = semi_axes.shape[0]
         self.eps = VACUUM_PERMITTIVITY * medium_permittivity
         self.external_field = np.asarray(external_field, dtype=float)
@@ -79,6 +81,7 @@ class InducedCharge:
         quaternions (N, 4)."""
         start = time.perf_counter()
         patches = build_patches(self.bodies, position, quaternion, self.charge, self.refine)
+        self.backend.prepare(position[self.bodies.meshed], self.radius)
         rhs = self._rhs(patches, position)
         guess = patches.free_density + self.bound_density[patches.parent]
         plan = self.blocks.plan(patches)

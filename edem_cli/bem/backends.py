@@ -54,13 +54,17 @@ class DirectBackend:
 
     def field_at(self, targets, sources, charge) -> np.ndarray:
         """Field (T, 3) at targets from charges at sources (a separate set)."""
-        field = np.zeros((targets.shape[0], 3))
-        coulomb.field_at_targets(*columns(targets), *columns(sources),
-                                 np.ascontiguousarray(charge, dtype=float), field)
+        field, potential = np.zeros((targets.shape[0], 3)), np.zeros(targets.shape[0])
+        coulomb.field_and_potential_at(*columns(targets), *columns(sources),
+                                       np.ascontiguousarray(charge, dtype=float), field,
+                                       potential)
         return field
 
+    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
+        """Bodies' centres and bounding radii before a solve (used by the proxy backend)."""
 
-class FmmBackend:
+
+class FmmBackend(DirectBackend):
     """fmm3dpy.lfmm3d: sum_j q_j / |r - r_j| and its gradient to relative precision `eps`
     (self-interactions left out). Our field is -gradient / (4 pi), our potential sum / (4 pi)."""
 
@@ -96,8 +100,13 @@ class FmmBackend:
 
 
 def make_backend(name: str, charges: int, tolerance: float):
-    """The backend `name` ("direct", "fmm" or "auto": direct up to AUTO_DIRECT_MAX charges).
-    The FMM runs 100 times tighter than the solver tolerance so that it does not limit it."""
+    """The backend `name`: "direct", "fmm", "proxy" (bem/proxy.py) or "auto" (direct up to
+    AUTO_DIRECT_MAX charges, proxy above). The FMM runs 100 times tighter than the solver
+    tolerance so that it does not limit it."""
     if name == "auto":
-        name = "direct" if charges <= AUTO_DIRECT_MAX else "fmm"
+        name = "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
+    if name == "proxy":
+        from edem_cli.bem.proxy import ProxyBackend
+
+        return ProxyBackend()
     return DirectBackend() if name == "direct" else FmmBackend(max(tolerance * 1e-2, 1e-14))

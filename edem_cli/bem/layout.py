@@ -130,23 +130,39 @@ def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
 
 
 def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: np.ndarray,
+                      body_position: np.ndarray, body_radius: np.ndarray,
                       point_position: np.ndarray) -> np.ndarray:
     """(C,) refinement level 0, 1 or 2 of each coarse patch (REFINE_NEAR), from the distance
-    of its centre to the nearest centre of a foreign patch or point charge."""
+    of its centre to the nearest centre of a foreign patch or point charge. Only bodies whose
+    bounding spheres (centres (B, 3) m, radii (B,) m) come within reach of another body's are
+    searched."""
     levels = np.zeros(coarse_position.shape[0], dtype=np.int64)
-    owner = np.concatenate((bodies.meshed[bodies.coarse_body()], bodies.point))
-    where = np.concatenate((coarse_position, point_position))
-    if levels.size == 0 or np.unique(owner).size < 2:
+    if levels.size == 0 or bodies.meshed.size + bodies.point.size < 2:
         return levels
-    pairs = cKDTree(where).query_pairs(REFINE_NEAR[0] * coarse_size.max(), output_type="ndarray")
+    reach = REFINE_NEAR[0] * coarse_size.max()
+    centre = np.concatenate((body_position, point_position))
+    radius = np.concatenate((body_radius, np.zeros(point_position.shape[0])))
+    pairs = cKDTree(centre).query_pairs(2.0 * radius.max() + reach, output_type="ndarray")
+    gap = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1) - radius[
+        pairs[:, 0]] - radius[pairs[:, 1]]
+    close = np.zeros(centre.shape[0], dtype=bool)
+    close[pairs[gap < reach].ravel()] = True
+    if not close.any():
+        return levels
+    coarse_body = bodies.coarse_body()
+    candidate = np.flatnonzero(close[:bodies.meshed.size][coarse_body])
+    points = np.flatnonzero(close[bodies.meshed.size:])
+    owner = np.concatenate((coarse_body[candidate], bodies.meshed.size + points))
+    where = np.concatenate((coarse_position[candidate], point_position[points]))
+    pairs = cKDTree(where).query_pairs(reach, output_type="ndarray")
     pairs = pairs[owner[pairs[:, 0]] != owner[pairs[:, 1]]]
     distance = np.linalg.norm(where[pairs[:, 0]] - where[pairs[:, 1]], axis=1)
     nearest = np.full(where.shape[0], np.inf)
     np.minimum.at(nearest, pairs[:, 0], distance)
     np.minimum.at(nearest, pairs[:, 1], distance)
-    nearest = nearest[:levels.size] / coarse_size
+    nearest = nearest[:candidate.size] / coarse_size[candidate]
     for level, limit in enumerate(REFINE_NEAR, start=1):
-        levels[nearest < limit] = level
+        levels[candidate[nearest < limit]] = level
     return levels
 
 
@@ -168,7 +184,10 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
     levels = np.zeros(bodies.coarse_count, dtype=np.int64)
     if refine:
         size = np.sqrt(4.0 / np.sqrt(3.0) * unit[3]) * scale
-        levels = refinement_levels(bodies, coarse_position, size, position[bodies.point])
+        levels = refinement_levels(bodies, coarse_position, size, position[bodies.meshed],
+                                   bodies.scale * np.array([m.semi_axes.max() for m in
+                                                            bodies.meshes])[bodies.shape],
+                                   position[bodies.point])
     parts = [p for level in range(len(REFINE_NEAR) + 1)
              if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level)) is not None]
     parent, centre, normal, area, curvature = [np.concatenate(x) for x in zip(*parts)]

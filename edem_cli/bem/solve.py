@@ -20,15 +20,17 @@ inverse diagonal.
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 
 from edem_cli.bem.layout import Bodies, Patches
 from edem_cli.bem.backends import columns
-from edem_cli.kernels.coulomb import block_normal_field, normal_field
+from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix
 
 RESTART = 60
+REFINED_CACHE_BYTES = 1 << 30
 MAX_ITERATIONS = 600
 
 
@@ -36,7 +38,7 @@ MAX_ITERATIONS = 600
 class SolveReport:
     iterations: int
     residual: float
-    """Final ||b - A x|| / ||b||."""
+    """Final ||b - A x|| / ||b|| (the GMRES estimate when it converged within a cycle)."""
     converged: bool
 
 
@@ -60,14 +62,44 @@ class ShapeBlocks:
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
             self.groups.append((members, block.T.copy(), np.linalg.inv(system).T.copy()))
+        self.refined = OrderedDict()
+        """(shape, kt, refinement pattern) -> (Nself^T, inverse^T) of a refined body, built
+        the second time a pattern is seen (patterns persist while bodies stay close) and kept
+        up to REFINED_CACHE_BYTES, least recently used first out."""
+        self.sightings: dict[tuple, int] = {}
 
     def plan(self, patches: Patches) -> "SolvePlan":
         return SolvePlan(self, patches)
 
+    def refined_block(self, patches: Patches, body: int):
+        """The cached (Nself^T, inverse^T) of a refined body's patch set, or None."""
+        lo, hi = patches.body_start[body], patches.body_start[body + 1]
+        local = patches.parent[lo:hi] - self.bodies.coarse_start[body]
+        key = (int(self.bodies.shape[body]), float(self.bodies.kt[body]), local.tobytes())
+        if key in self.refined:
+            self.refined.move_to_end(key)
+            return self.refined[key]
+        self.sightings[key] = self.sightings.get(key, 0) + 1
+        if self.sightings[key] < 2:
+            return None
+        del self.sightings[key]
+        rows = slice(lo, hi)
+        block = block_normal_field(*columns(patches.position[rows]),
+                                   *columns(patches.normal[rows]), patches.area[rows])
+        block[np.diag_indices_from(block)] = patches.self_term[rows]
+        system = patches.dkappa[lo] * block
+        system[np.diag_indices_from(system)] += patches.kbar[lo]
+        entry = (block.T.copy(), np.linalg.inv(system).T.copy())
+        self.refined[key] = entry
+        while sum(2 * b.nbytes for b, _ in self.refined.values()) > REFINED_CACHE_BYTES:
+            self.refined.popitem(last=False)
+        return self.refined.get(key)
+
 
 class SolvePlan:
     """The operator and preconditioner for one patch set. Bodies whose patches are their coarse
-    mesh use the fixed blocks (batched matrix products); refined bodies are summed directly."""
+    mesh use the fixed blocks (batched matrix products), refined bodies their cached block if
+    there is one; the other refined bodies are summed directly."""
 
     def __init__(self, blocks: ShapeBlocks, patches: Patches):
         self.patches = patches
@@ -80,6 +112,12 @@ class SolvePlan:
                 (start[members][:, None] + np.arange(size)).ravel(),
                 (blocks.bodies.coarse_start[members][:, None] + np.arange(size)).ravel(),
                 plain[members].repeat(size), size, block_t, inverse_t))
+        self.cached = []
+        for body in np.flatnonzero(~plain):
+            entry = blocks.refined_block(patches, body)
+            if entry is not None:
+                plain[body] = True  # summed with its own block from now on
+                self.cached.append((slice(start[body], start[body + 1]), *entry))
         self.refined_rows = np.flatnonzero(~plain[patches.body])
         self.coarse_count = blocks.bodies.coarse_count
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
@@ -92,7 +130,9 @@ class SolvePlan:
         out = np.empty(p.count)
         for rows, _, plain, size, block_t, _ in self.groups:
             rows = rows[plain]
-            out[rows] = (sigma[rows].reshape(-1, size) @ block_t).ravel()
+            out[rows] = rows_times_matrix(sigma[rows].reshape(-1, size), block_t).ravel()
+        for rows, block_t, _ in self.cached:
+            out[rows] = rows_times_matrix(sigma[rows][None, :], block_t)[0]
         if self.refined_rows.size:
             part = np.empty(self.refined_rows.size)
             normal_field(*columns(p.position), *columns(p.normal), sigma * p.area, p.body,
@@ -114,14 +154,18 @@ class SolvePlan:
                              minlength=self.coarse_count) / self.coarse_weight
         solved = np.empty_like(coarse)
         for _, index, _, size, _, inverse_t in self.groups:
-            solved[index] = (coarse[index].reshape(-1, size) @ inverse_t).ravel()
-        return solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
+            solved[index] = rows_times_matrix(coarse[index].reshape(-1, size), inverse_t).ravel()
+        out = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
+        for rows, _, inverse_t in self.cached:
+            out[rows] = rows_times_matrix(residual[rows][None, :], inverse_t)[0]
+        return out
 
 
 def gmres(operator, preconditioner, rhs: np.ndarray, guess: np.ndarray, tolerance: float,
           restart: int = RESTART, max_iterations: int = MAX_ITERATIONS):
     """Right-preconditioned restarted GMRES (Saad & Schultz 1986) with modified Gram-Schmidt
-    and Givens rotations. Returns (x, SolveReport)."""
+    and Givens rotations. A cycle ends on the Givens residual estimate; a restart recomputes
+    the true residual. Returns (x, SolveReport)."""
     norm_b = np.linalg.norm(rhs)
     x = guess.copy()
     if norm_b == 0.0:
@@ -163,6 +207,8 @@ def gmres(operator, preconditioner, rhs: np.ndarray, guess: np.ndarray, toleranc
         n = k + 1
         y = np.linalg.solve(np.triu(hessenberg[:n, :n]), g[:n])
         x += np.asarray(zs).T @ y
-        r = rhs - operator(x)
-        beta = np.linalg.norm(r)
+        beta = abs(g[n])  # the Givens estimate of ||b - A x||; exact in exact arithmetic
+        if beta > tolerance * norm_b and iterations < max_iterations:
+            r = rhs - operator(x)  # restart from the true residual
+            beta = np.linalg.norm(r)
     return x, SolveReport(iterations, beta / norm_b, bool(beta <= tolerance * norm_b))

@@ -74,7 +74,8 @@ class Electrostatics(Strict):
     patches_per_unit_sphere: Annotated[int, Field(ge=20)] = 956
     """Mesh resolution: triangle count on a sphere; other shapes scale with surface area."""
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
-    backend: Literal["auto", "direct", "fmm"] = "auto"
+    backend: Literal["auto", "direct", "fmm", "proxy"] = "auto"
+    """Coulomb sums: exact, fmm3dpy, or direct near / equivalent charges far (bem/)."""
     update_every: Annotated[int, Field(ge=1)] = 1
     """Solve every this many steps; forces, torques and energy are held in between."""
     local_refinement: bool = True

@@ -80,21 +80,25 @@ def field_and_potential(x, y, z, charge, body, start, own, field, potential):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def field_at_targets(tx, ty, tz, sx, sy, sz, charge, field):
-    """field (T, 3) += sum_j q_j (t - s_j) / (4 pi |t - s_j|^3) at targets from all sources."""
+def field_and_potential_at(tx, ty, tz, sx, sy, sz, charge, field, potential):
+    """field (T, 3) and potential (T,) += those at targets t of all charges at sources s (a
+    source at a target's own position is skipped)."""
     for i in prange(tx.shape[0]):
         xi, yi, zi = tx[i], ty[i], tz[i]
-        ex = ey = ez = 0.0
+        ex = ey = ez = phi = 0.0
         for j in range(sx.shape[0]):
             dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
             inv = _inverse_distance(dx, dy, dz)
-            w = charge[j] * inv * inv * inv
+            w = charge[j] * inv
+            phi += w
+            w *= inv * inv
             ex += w * dx
             ey += w * dy
             ez += w * dz
         field[i, 0] += ex * INV_FOUR_PI
         field[i, 1] += ey * INV_FOUR_PI
         field[i, 2] += ez * INV_FOUR_PI
+        potential[i] += phi * INV_FOUR_PI
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -110,3 +114,21 @@ def block_normal_field(x, y, z, nx, ny, nz, area):
             block[i, j] = (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv * area[j] \
                 * INV_FOUR_PI
     return block
+
+
+@njit(cache=True, parallel=True, fastmath=True)
+def rows_times_matrix(rows, matrix):
+    """rows (n, P) @ matrix (P, Q), threaded over (row, block of 128 columns): one body's fixed
+    block applied to n bodies' densities without a BLAS thread pool competing with numba's."""
+    n, p = rows.shape
+    q = matrix.shape[1]
+    chunks = (q + 127) // 128
+    out = np.zeros((n, q))
+    for task in prange(n * chunks):
+        g, c = task // chunks, task % chunks
+        lo, hi = c * 128, min(q, c * 128 + 128)
+        for i in range(p):
+            x = rows[g, i]
+            for j in range(lo, hi):
+                out[g, j] += x * matrix[i, j]
+    return out

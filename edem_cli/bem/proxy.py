@@ -1,0 +1,133 @@
+"""The `proxy` backend: direct sums between nearby bodies, equivalent charges between far ones.
+
+For each meshed body (centre c, bounding radius R = its largest semi-axis):
+- upward: K charges on the sphere UP_EQUIV R reproduce, outside the sphere UP_CHECK R, the
+  field of the body's patch charges: they are fitted to the potential on that check sphere,
+  q_up = R pinv(G_1) phi_check, G_1 the unit-sphere kernel matrix (Laplace is scale-free);
+- downward: the potential of all far bodies' upward charges on the sphere DOWN_CHECK R is
+  fitted by K charges on the sphere DOWN_EQUIV R, which then give field and potential at the
+  body's patches (all inside R).
+Bodies b, c are far when D >= DOWN_CHECK R_b + UP_CHECK R_c and D >= DOWN_EQUIV R_b +
+UP_EQUIV R_c (D the centre distance); all other pairs are summed directly. Costs per product:
+K M for the upward and downward steps, K^2 per far pair, direct sums over near pairs: close to
+linear in M for dilute systems of many bodies. Point charges are summed directly. Accuracy
+is set by K and the radius ratios; it is checked against the direct backend in the tests.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from edem_cli.bem.backends import DirectBackend, columns
+from edem_cli.kernels import coulomb, proxy
+
+UP_EQUIV, UP_CHECK = 1.05, 2.4
+DOWN_CHECK, DOWN_EQUIV = 1.05, 2.4
+PROXY_POINTS = 300
+COARSE_POINTS, COARSE_CHECK, COARSE_FROM = 100, 3.0, 6.0
+"""Bodies at least COARSE_FROM times the larger bounding radius apart use a coarser upward
+representation (COARSE_POINTS charges fitted on the sphere COARSE_CHECK R)."""
+
+
+def sphere_points(count: int) -> np.ndarray:
+    """(count, 3) near-uniform points on the unit sphere (Fibonacci lattice)."""
+    i = np.arange(count) + 0.5
+    polar = np.arccos(1.0 - 2.0 * i / count)
+    azimuth = np.pi * (1.0 + 5.0**0.5) * i
+    return np.column_stack((np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
+                            np.cos(polar)))
+
+
+def _fit(unit: np.ndarray, check: float, equivalent: float) -> np.ndarray:
+    """pinv of the unit-radius kernel matrix G_ke = 1/(4 pi |check u_k - equivalent u_e|),
+    transposed for row-vector products (regularised: the problem is ill-posed)."""
+    distance = np.linalg.norm(check * unit[:, None, :] - equivalent * unit[None, :, :], axis=2)
+    return np.linalg.pinv(1.0 / (4.0 * np.pi * distance), rcond=1e-13).T.copy()
+
+
+class ProxyBackend(DirectBackend):
+    name = "proxy"
+    sums_own_body = False
+
+    def __init__(self, points: int = PROXY_POINTS):
+        self.unit = sphere_points(points)
+        self.up = _fit(self.unit, UP_CHECK, UP_EQUIV)
+        self.coarse_unit = sphere_points(COARSE_POINTS)
+        self.coarse_up = _fit(self.coarse_unit, COARSE_CHECK, UP_EQUIV)
+        self.down = _fit(self.unit, DOWN_CHECK, DOWN_EQUIV)
+        self.prepare(np.zeros((0, 3)), np.zeros(0))
+
+    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
+        """Set the meshed bodies' centres (B, 3) m and bounding radii (B,) m for the next sums,
+        and sort body pairs into near and far."""
+        self.centre, self.radius = np.ascontiguousarray(centre), np.ascontiguousarray(radius)
+        n = radius.size
+        self.level = np.full((n, n), 2, dtype=np.int8)  # 2 coarse, 1 fine, 0 near or self
+        np.fill_diagonal(self.level, 0)
+        if n > 1:
+            reach = max(DOWN_EQUIV + UP_CHECK, COARSE_FROM) * radius.max()
+            pairs = cKDTree(centre).query_pairs(reach, output_type="ndarray")
+            d = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1)
+            b, c = pairs[:, 0], pairs[:, 1]
+            fine = d < COARSE_FROM * np.maximum(radius[b], radius[c])
+            self.level[b[fine], c[fine]] = self.level[c[fine], b[fine]] = 1
+            close = ((d < DOWN_CHECK * radius[b] + UP_CHECK * radius[c])
+                     | (d < DOWN_EQUIV * radius[b] + UP_EQUIV * radius[c])
+                     | (d < DOWN_CHECK * radius[c] + UP_CHECK * radius[b])
+                     | (d < DOWN_EQUIV * radius[c] + UP_EQUIV * radius[b]))
+            self.level[b[close], c[close]] = self.level[c[close], b[close]] = 0
+        near = self.level == 0
+        np.fill_diagonal(near, False)
+        rows, cols = np.nonzero(near)
+        self.near_start = np.searchsorted(rows, np.arange(n + 1))
+        self.near_body = cols.astype(np.int64)
+
+    def _downward(self, position, charge, start) -> np.ndarray:
+        """(B, K) downward equivalent charges from the far bodies' patch charges."""
+        n = self.radius.size
+        equivalents = []
+        for unit, fit, check_ratio in ((self.unit, self.up, UP_CHECK),
+                                       (self.coarse_unit, self.coarse_up, COARSE_CHECK)):
+            check = np.empty((n, unit.shape[0]))
+            proxy.sphere_potential_from_own(*columns(position), charge, start, self.centre,
+                                            self.radius, unit, check_ratio, check)
+            where = (self.centre[:, None, :] + UP_EQUIV * self.radius[:, None, None]
+                     * unit[None, :, :]).reshape(-1, 3)
+            equivalents += [*columns(where),
+                            coulomb.rows_times_matrix(check, fit) * self.radius[:, None]]
+        check = np.empty((n, self.unit.shape[0]))
+        proxy.far_check_potential(self.centre, self.radius, self.unit, DOWN_CHECK, self.level,
+                                  *equivalents, check)
+        return coulomb.rows_times_matrix(check, self.down) * self.radius[:, None]
+
+    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
+        out = np.empty(charge.size)
+        charge = np.ascontiguousarray(charge)
+        proxy.near_normal_field(*columns(position), *columns(normal), charge, body, start,
+                                self.near_start, self.near_body, out)
+        proxy.local_normal_field(*columns(position), *columns(normal), body, self.centre,
+                                 self.radius, self._downward(position, charge, start),
+                                 self.unit, DOWN_EQUIV, out)
+        return out
+
+    def field_potential_others(self, position, charge, body, start):
+        """Sources: the patches of the B meshed bodies, then point charges (one body each)."""
+        n = self.radius.size
+        m = int(start[n])
+        charge = np.ascontiguousarray(charge, dtype=float)
+        patches = np.ascontiguousarray(position[:m])
+        field, potential = np.zeros((charge.size, 3)), np.zeros(charge.size)
+        near_field, near_potential = np.empty((m, 3)), np.empty(m)
+        proxy.near_field_potential(*columns(patches), charge[:m], body[:m], start[:n + 1],
+                                   self.near_start, self.near_body, near_field, near_potential)
+        proxy.local_field_potential(*columns(patches), body[:m], self.centre, self.radius,
+                                    self._downward(patches, charge[:m], start[:n + 1]),
+                                    self.unit, DOWN_EQUIV, near_field, near_potential)
+        field[:m], potential[:m] = near_field, near_potential
+        if charge.size > m:  # point charges: summed directly, both ways
+            coulomb.field_and_potential_at(*columns(position), *columns(position[m:]),
+                                           charge[m:], field, potential)
+            coulomb.field_and_potential_at(*columns(position[m:]), *columns(patches),
+                                           charge[:m], field[m:], potential[m:])
+        return field, potential
