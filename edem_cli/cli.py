@@ -1,4 +1,4 @@
-"""Command line: `edem run`, `edem check`, `edem info` (thin; no physics here).
+"""Command line: `edem run`, `edem validate`, `edem check`, `edem info` (thin; no physics here).
 
 Exit codes: 0 done, 1 a validation benchmark failed, 2 bad input, 3 the simulation diverged,
 130 interrupted. Heavy modules (numpy, numba, h5py, pydantic) are imported inside the commands
@@ -83,6 +83,46 @@ def run(case: Path = typer.Argument(..., help="Case file (TOML)."),
         if bar is not None:
             bar.close()
     typer.echo(summary.line())
+
+
+@app.command()
+def validate(names: Optional[List[str]] = typer.Argument(None, metavar="NAME",
+                                                        help="Benchmarks to run: a1, a2, b "
+                                                        "(default: all)."),
+             out: Path = typer.Option(Path("runs/validate"), "--out",
+                                      help="Output folder for report.json, figures and CSVs "
+                                      "(files of an earlier validate run there are replaced)."),
+             quick: bool = typer.Option(False, "--quick", help="Coarse versions for CI (fewer "
+                                        "points, no convergence series, a <= 4).")) -> None:
+    """Reproduce the draft's benchmarks A.1, A.2 and B; exit 1 if any fails."""
+    import time
+
+    from edem_cli.benchmarks import NAMES
+
+    chosen = list(dict.fromkeys(names or NAMES))
+    unknown = [n for n in chosen if n not in NAMES]
+    if unknown:
+        _fail(f"unknown benchmark{'s' if len(unknown) > 1 else ''} "
+              f"{', '.join(repr(n) for n in unknown)}; the allowed values are "
+              f"{', '.join(NAMES)} (all of them when no name is given), for example "
+              "`edem validate a1 b`.", 2)
+    if out.exists() and not out.is_dir():
+        _fail(f"--out {str(out)!r} is a file, not a folder; give a folder for the report.", 2)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        _fail(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}.", 2)
+    from edem_cli.benchmarks.report import run_all, table, write_report
+
+    started = time.perf_counter()
+    results = run_all(chosen, out, quick, done=lambda r: typer.echo(
+        f"{r.name}: {'pass' if r.passed else 'FAIL'} in {r.seconds:.1f} s", err=True))
+    report = write_report(out, results, quick, time.perf_counter() - started)
+    typer.echo(table(results))
+    passed = all(r.passed for r in results)
+    typer.echo(f"{'all passed' if passed else 'FAILED'}"
+               f"{' (quick)' if quick else ''}; report: {report}")
+    raise typer.Exit(0 if passed else 1)
 
 
 @app.command()

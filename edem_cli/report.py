@@ -24,6 +24,27 @@ def _bytes(count: float) -> str:
         count /= 1024
 
 
+def _electrostatics_line(case, state) -> str:
+    """Who takes part in the induced-charge solve, the coarse patch count and the backend."""
+    config = case.electrostatics
+    if not config.enabled:
+        return "off"
+    from edem_cli.bem.backends import AUTO_DIRECT_MAX
+    from edem_cli.bem.layout import participants
+    from edem_cli.mesh import target_patch_count
+
+    meshed, point = participants(state.semi_axes, state.charge, state.permittivity,
+                                 case.medium.permittivity)
+    patches = sum(target_patch_count(s, config.patches_per_unit_sphere)
+                  for s in state.semi_axes[meshed])
+    backend = config.backend
+    if backend == "auto":
+        backend = "direct" if patches + point.size <= AUTO_DIRECT_MAX else "proxy"
+    return (f"{meshed.size} meshed bodies ({patches} patches before local refinement), "
+            f"{point.size} point charges; backend {backend}, solve every "
+            f"{config.update_every} steps")
+
+
 def check_report(case_path: Path, overrides: list[str]) -> str:
     """The resolved case (TOML) followed by derived quantities."""
     case, _ = load_case(case_path, overrides)
@@ -52,6 +73,7 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
         "and the last)",
         f"trajectory size      about {_bytes(frames * per_frame)}",
         f"state memory         about {_bytes(state_bytes)}",
+        f"electrostatics       {_electrostatics_line(case, state)}",
         f"walls                {len(case.wall)}",
         f"domain               "
         + ("none" if case.domain is None else

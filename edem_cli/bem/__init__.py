@@ -53,6 +53,7 @@ class InducedCharge:
         self.backend = make_backend(backend, self.bodies.coarse_count + self.bodies.point.size,
                                     tolerance)
         self.blocks = ShapeBlocks(self.bodies)
+        self.layout_memo: dict = {}
         self.bound_density = np.zeros(self.bodies.coarse_count)
         """Warm start: bound charge density (C/m^2) per coarse patch, area-weighted over
         children."""
@@ -80,7 +81,8 @@ class InducedCharge:
         """Induced charges, forces, torques and energy at the given positions (N, 3) m and
         quaternions (N, 4)."""
         start = time.perf_counter()
-        patches = build_patches(self.bodies, position, quaternion, self.charge, self.refine)
+        patches = build_patches(self.bodies, position, quaternion, self.charge, self.refine,
+                                self.layout_memo)
         self.backend.prepare(position[self.bodies.meshed], self.radius)
         rhs = self._rhs(patches, position)
         guess = patches.free_density + self.bound_density[patches.parent]

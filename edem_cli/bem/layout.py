@@ -60,14 +60,21 @@ class Bodies:
                                                         np.diff(self.coarse_start))
 
 
+def participants(semi_axes, charge, permittivity, medium_permittivity):
+    """Particle indices of the meshed bodies and of the point charges (module docstring)."""
+    kt = permittivity / medium_permittivity
+    sphere = np.all(semi_axes == semi_axes[:, :1], axis=1)
+    point = np.flatnonzero(sphere & (kt == 1.0) & (charge != 0.0))
+    meshed = np.flatnonzero(((kt != 1.0) | (charge != 0.0)) & ~(sphere & (kt == 1.0)))
+    return meshed, point
+
+
 def classify_bodies(semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere,
                     cache_dir=None) -> Bodies:
     """Sort particles into meshed bodies and point charges (see the module docstring) and mesh
     each distinct normalised shape once."""
     kt = permittivity / medium_permittivity
-    sphere = np.all(semi_axes == semi_axes[:, :1], axis=1)
-    point = np.flatnonzero(sphere & (kt == 1.0) & (charge != 0.0))
-    meshed = np.flatnonzero(((kt != 1.0) | (charge != 0.0)) & ~(sphere & (kt == 1.0)))
+    meshed, point = participants(semi_axes, charge, permittivity, medium_permittivity)
     scale = semi_axes[meshed].min(axis=1)
     unit = np.round(semi_axes[meshed] / scale[:, None], 12)
     keys, shape = np.unique(unit, axis=0, return_inverse=True)
@@ -145,13 +152,22 @@ def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: 
     pairs = cKDTree(centre).query_pairs(2.0 * radius.max() + reach, output_type="ndarray")
     gap = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1) - radius[
         pairs[:, 0]] - radius[pairs[:, 1]]
-    close = np.zeros(centre.shape[0], dtype=bool)
-    close[pairs[gap < reach].ravel()] = True
-    if not close.any():
+    pairs = pairs[gap < reach]
+    if pairs.size == 0:
         return levels
+    # a patch can be refined only if it lies within reach of a close body's bounding sphere
+    meshed = bodies.meshed.size
+    both = np.concatenate((pairs, pairs[:, ::-1]))
+    both = both[both[:, 0] < meshed]
+    coarse_start = bodies.coarse_start
+    counts = coarse_start[both[:, 0] + 1] - coarse_start[both[:, 0]]
+    patch = np.repeat(coarse_start[both[:, 0]], counts) + np.arange(counts.sum()) - np.repeat(
+        np.cumsum(counts) - counts, counts)
+    other = np.repeat(both[:, 1], counts)
+    within = np.linalg.norm(coarse_position[patch] - centre[other], axis=1) - radius[other]
+    candidate = np.unique(patch[within < reach])
+    points = np.unique(pairs[pairs >= meshed]) - meshed
     coarse_body = bodies.coarse_body()
-    candidate = np.flatnonzero(close[:bodies.meshed.size][coarse_body])
-    points = np.flatnonzero(close[bodies.meshed.size:])
     owner = np.concatenate((coarse_body[candidate], bodies.meshed.size + points))
     where = np.concatenate((coarse_position[candidate], point_position[points]))
     pairs = cKDTree(where).query_pairs(reach, output_type="ndarray")
@@ -166,19 +182,37 @@ def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: 
     return levels
 
 
+def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
+    """Particle-frame (parent, centre, normal, area, curvature) of all patches for the
+    refinement `levels`, sorted by parent; the last pattern is remembered in `memo` (patterns
+    change only when bodies come close or move apart)."""
+    key = levels.tobytes()
+    if memo.get("key") != key:
+        parts = [p for level in range(len(REFINE_NEAR) + 1)
+                 if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level))
+                 is not None]
+        arrays = [np.concatenate(x) for x in zip(*parts)]
+        order = np.argsort(arrays[0], kind="stable")
+        memo.update(key=key, arrays=[x[order] for x in arrays])
+    return memo["arrays"]
+
+
 def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
-                  charge: np.ndarray, refine: bool = True) -> Patches:
+                  charge: np.ndarray, refine: bool = True, memo: dict | None = None) -> Patches:
     """The patch set at the current positions (m) and orientations, refined near other bodies
-    unless refine is False."""
+    unless refine is False. `memo` carries the particle-frame layout between calls."""
     if bodies.meshed.size == 0:
         empty, none = np.zeros((0, 3)), np.zeros(0)
         index = np.zeros(0, dtype=np.int64)
         return Patches(empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index,
                        none, none, none)
     rot_t = np.transpose(rotation_matrices(quaternion[bodies.meshed]), (0, 2, 1))
+    memo = {} if memo is None else memo
     coarse_body = bodies.coarse_body()
     scale = bodies.scale[coarse_body]
-    unit = _unit_patches(bodies, np.arange(bodies.coarse_count), 0)
+    if "coarse" not in memo:
+        memo["coarse"] = _unit_patches(bodies, np.arange(bodies.coarse_count), 0)
+    unit = memo["coarse"]
     coarse_position = position[bodies.meshed][coarse_body] + scale[:, None] * np.einsum(
         "mij,mj->mi", rot_t[coarse_body], unit[1])
     levels = np.zeros(bodies.coarse_count, dtype=np.int64)
@@ -188,12 +222,7 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
                                    bodies.scale * np.array([m.semi_axes.max() for m in
                                                             bodies.meshes])[bodies.shape],
                                    position[bodies.point])
-    parts = [p for level in range(len(REFINE_NEAR) + 1)
-             if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level)) is not None]
-    parent, centre, normal, area, curvature = [np.concatenate(x) for x in zip(*parts)]
-    order = np.argsort(parent, kind="stable")
-    parent, centre, normal, area, curvature = (x[order] for x in
-                                               (parent, centre, normal, area, curvature))
+    parent, centre, normal, area, curvature = _unit_layout(bodies, levels, memo)
     body = coarse_body[parent]
     s = bodies.scale[body]
     area = area * s**2

@@ -95,11 +95,11 @@ class ProxyBackend(DirectBackend):
             where = (self.centre[:, None, :] + UP_EQUIV * self.radius[:, None, None]
                      * unit[None, :, :]).reshape(-1, 3)
             equivalents += [*columns(where),
-                            coulomb.rows_times_matrix(check, fit) * self.radius[:, None]]
+                            (check @ fit) * self.radius[:, None]]
         check = np.empty((n, self.unit.shape[0]))
         proxy.far_check_potential(self.centre, self.radius, self.unit, DOWN_CHECK, self.level,
                                   *equivalents, check)
-        return coulomb.rows_times_matrix(check, self.down) * self.radius[:, None]
+        return (check @ self.down) * self.radius[:, None]
 
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
         out = np.empty(charge.size)

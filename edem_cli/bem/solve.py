@@ -27,9 +27,12 @@ import numpy as np
 
 from edem_cli.bem.layout import Bodies, Patches
 from edem_cli.bem.backends import columns
-from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix
+from edem_cli.kernels.coulomb import (block_normal_field, normal_field,
+                                      rows_times_matrix_transposed)
 
 RESTART = 60
+BLAS_FROM = 4
+"""Apply a block to this many bodies at once with BLAS (a matrix product), fewer by numba."""
 REFINED_CACHE_BYTES = 1 << 30
 MAX_ITERATIONS = 600
 
@@ -40,6 +43,13 @@ class SolveReport:
     residual: float
     """Final ||b - A x|| / ||b|| (the GMRES estimate when it converged within a cycle)."""
     converged: bool
+
+
+def apply_block(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """rows (n, P) @ matrix.T: `matrix` applied to each of n bodies' densities."""
+    if rows.shape[0] >= BLAS_FROM:
+        return rows @ matrix.T
+    return rows_times_matrix_transposed(np.ascontiguousarray(rows), matrix)
 
 
 class ShapeBlocks:
@@ -61,9 +71,9 @@ class ShapeBlocks:
                                                   * np.sqrt(mesh.area / np.pi) / 4.0)
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-            self.groups.append((members, block.T.copy(), np.linalg.inv(system).T.copy()))
+            self.groups.append((members, block, np.linalg.inv(system)))
         self.refined = OrderedDict()
-        """(shape, kt, refinement pattern) -> (Nself^T, inverse^T) of a refined body, built
+        """(shape, kt, refinement pattern) -> (Nself, inverse) of a refined body, built
         the second time a pattern is seen (patterns persist while bodies stay close) and kept
         up to REFINED_CACHE_BYTES, least recently used first out."""
         self.sightings: dict[tuple, int] = {}
@@ -72,7 +82,7 @@ class ShapeBlocks:
         return SolvePlan(self, patches)
 
     def refined_block(self, patches: Patches, body: int):
-        """The cached (Nself^T, inverse^T) of a refined body's patch set, or None."""
+        """The cached (Nself, inverse) of a refined body's patch set, or None."""
         lo, hi = patches.body_start[body], patches.body_start[body + 1]
         local = patches.parent[lo:hi] - self.bodies.coarse_start[body]
         key = (int(self.bodies.shape[body]), float(self.bodies.kt[body]), local.tobytes())
@@ -89,7 +99,7 @@ class ShapeBlocks:
         block[np.diag_indices_from(block)] = patches.self_term[rows]
         system = patches.dkappa[lo] * block
         system[np.diag_indices_from(system)] += patches.kbar[lo]
-        entry = (block.T.copy(), np.linalg.inv(system).T.copy())
+        entry = (block, np.linalg.inv(system))
         self.refined[key] = entry
         while sum(2 * b.nbytes for b, _ in self.refined.values()) > REFINED_CACHE_BYTES:
             self.refined.popitem(last=False)
@@ -105,19 +115,22 @@ class SolvePlan:
         self.patches = patches
         start = patches.body_start
         plain = np.diff(start) == np.diff(blocks.bodies.coarse_start)  # no patch refined
-        self.groups = []
-        for members, block_t, inverse_t in blocks.groups:
-            size = block_t.shape[0]
-            self.groups.append((
-                (start[members][:, None] + np.arange(size)).ravel(),
-                (blocks.bodies.coarse_start[members][:, None] + np.arange(size)).ravel(),
-                plain[members].repeat(size), size, block_t, inverse_t))
+        cached = np.zeros(plain.size, dtype=bool)
         self.cached = []
         for body in np.flatnonzero(~plain):
             entry = blocks.refined_block(patches, body)
             if entry is not None:
-                plain[body] = True  # summed with its own block from now on
+                cached[body] = True
                 self.cached.append((slice(start[body], start[body + 1]), *entry))
+        self.groups = []
+        for members, block, inverse in blocks.groups:
+            size = block.shape[0]
+            coarse = members[~cached[members]]  # cached bodies are preconditioned exactly
+            self.groups.append((
+                (start[members][:, None] + np.arange(size)).ravel(),
+                (blocks.bodies.coarse_start[coarse][:, None] + np.arange(size)).ravel(),
+                plain[members].repeat(size), size, block, inverse))
+        plain |= cached  # summed with their own blocks
         self.refined_rows = np.flatnonzero(~plain[patches.body])
         self.coarse_count = blocks.bodies.coarse_count
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
@@ -128,11 +141,11 @@ class SolvePlan:
         """(M,) normal field at each patch of its own body's charges, self-term included."""
         p = self.patches
         out = np.empty(p.count)
-        for rows, _, plain, size, block_t, _ in self.groups:
+        for rows, _, plain, size, block, _ in self.groups:
             rows = rows[plain]
-            out[rows] = rows_times_matrix(sigma[rows].reshape(-1, size), block_t).ravel()
-        for rows, block_t, _ in self.cached:
-            out[rows] = rows_times_matrix(sigma[rows][None, :], block_t)[0]
+            out[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
+        for rows, block, _ in self.cached:
+            out[rows] = apply_block(block, sigma[rows][None, :])[0]
         if self.refined_rows.size:
             part = np.empty(self.refined_rows.size)
             normal_field(*columns(p.position), *columns(p.normal), sigma * p.area, p.body,
@@ -153,11 +166,11 @@ class SolvePlan:
         coarse = np.bincount(p.parent, weights=residual * p.area,
                              minlength=self.coarse_count) / self.coarse_weight
         solved = np.empty_like(coarse)
-        for _, index, _, size, _, inverse_t in self.groups:
-            solved[index] = rows_times_matrix(coarse[index].reshape(-1, size), inverse_t).ravel()
+        for _, index, _, size, _, inverse in self.groups:
+            solved[index] = apply_block(inverse, coarse[index].reshape(-1, size)).ravel()
         out = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
-        for rows, _, inverse_t in self.cached:
-            out[rows] = rows_times_matrix(residual[rows][None, :], inverse_t)[0]
+        for rows, _, inverse in self.cached:
+            out[rows] = apply_block(inverse, residual[rows][None, :])[0]
         return out
 
 

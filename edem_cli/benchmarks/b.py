@@ -158,7 +158,7 @@ def reference(t_hat: np.ndarray) -> dict:
 
     solution = solve_ivp(rhs, (0.0, t_hat[-1]), [-GAP_HAT, 1.0], method="DOP853",
                          t_eval=t_hat, rtol=1e-10, atol=1e-12, max_step=0.01)
-    return {"delta_hat": solution.y[0], "v_hat": solution.y[1]}
+    return {"delta_hat": np.maximum(solution.y[0], 0.0), "v_hat": solution.y[1]}
 
 
 def on_grid(run: dict, grid: np.ndarray) -> dict:
@@ -182,16 +182,15 @@ def plot(out: Path, grid: np.ndarray, curves: dict, chis, kind: str) -> str:
 
     fig, axes = new_figure(2)
     extra = "uncharged" if kind == "unmodified" else "B4 ODE"
-    styles = [("original", "k-", "original stiffness (chi = 1)", 2.0),
-              (extra, "0.5" if extra == "uncharged" else "r:",
-               "original, uncharged" if extra == "uncharged" else "B4 integrated (scipy)", 1.2)]
-    styles += [(f"reduced_{kind} chi={chi:g}", "--", f"chi = {chi:g}, {kind} F_E", 1.5)
-               for chi in chis]
+    styles = [("original", "-", "k", "original stiffness (chi = 1)", 2.0),
+              (extra, ":", "0.55" if extra == "uncharged" else "r",
+               "original, uncharged" if extra == "uncharged" else "B4 integrated (scipy)", 1.5)]
+    styles += [(f"reduced_{kind} chi={chi:g}", "--", f"C{k}", f"chi = {chi:g}, {kind} F_E", 1.5)
+               for k, chi in enumerate(chis)]
     for ax, key, label in zip(axes, ("delta_hat", "v_hat"),
                               (r"$\delta_N / \delta_0$  (1)", r"$v_{rel,n} / v_0$  (1)")):
-        for name, style, legend, width in styles:
-            ax.plot(grid, curves[name][key], style if style != "0.5" else "-",
-                    color="0.6" if style == "0.5" else None, lw=width, label=legend)
+        for name, style, color, legend, width in styles:
+            ax.plot(grid, curves[name][key], style, color=color, lw=width, label=legend)
         ax.set_xlabel(r"$t / t_0$,  $t_0 = \delta_0 / v_0$  (1)")
         ax.set_ylabel(label)
         ax.axhline(0.0, color="0.85", lw=0.8, zorder=0)

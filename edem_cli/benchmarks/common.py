@@ -39,7 +39,8 @@ class Result:
     def as_json(self) -> dict:
         """The report.json entry: the contract keys first, then the extras."""
         return {"name": self.name, "passed": bool(self.passed),
-                "tolerance": float(self.tolerance), "max_rel_error": _number(self.max_rel_error),
+                "tolerance": _number(float(self.tolerance)),
+                "max_rel_error": _number(float(self.max_rel_error)),
                 "rows": [{k: _number(v) for k, v in row.items()} for row in self.rows],
                 "title": self.title, "headline": self.headline, "seconds": round(self.seconds, 3),
                 "files": list(self.files), "details": _plain(self.details)}

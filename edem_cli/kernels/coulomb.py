@@ -117,18 +117,16 @@ def block_normal_field(x, y, z, nx, ny, nz, area):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def rows_times_matrix(rows, matrix):
-    """rows (n, P) @ matrix (P, Q), threaded over (row, block of 128 columns): one body's fixed
-    block applied to n bodies' densities without a BLAS thread pool competing with numba's."""
+def rows_times_matrix_transposed(rows, matrix):
+    """rows (n, P) @ matrix.T for matrix (Q, P): dot products threaded over (row, column), for
+    a few rows (BLAS's threaded matrix-vector product is slow beside numba's threads)."""
     n, p = rows.shape
-    q = matrix.shape[1]
-    chunks = (q + 127) // 128
-    out = np.zeros((n, q))
-    for task in prange(n * chunks):
-        g, c = task // chunks, task % chunks
-        lo, hi = c * 128, min(q, c * 128 + 128)
+    q = matrix.shape[0]
+    out = np.empty((n, q))
+    for task in prange(n * q):
+        g, j = task // q, task % q
+        total = 0.0
         for i in range(p):
-            x = rows[g, i]
-            for j in range(lo, hi):
-                out[g, j] += x * matrix[i, j]
+            total += matrix[j, i] * rows[g, i]
+        out[g, j] = total
     return out
