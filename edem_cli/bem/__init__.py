@@ -56,7 +56,11 @@ class InducedCharge:
         self.layout_memo: dict = {}
         self.bound_density = np.zeros(self.bodies.coarse_count)
         """Warm start: bound charge density (C/m^2) per coarse patch, area-weighted over
-        children."""
+        children ..."""
+        self.warm_levels = np.zeros(0, dtype=np.int64)
+        self.warm_bound = np.zeros(0)
+        """... and per patch of the last solve with its refinement levels, used when the
+        next solve has the same patches."""
 
     @property
     def active(self) -> bool:
@@ -85,12 +89,15 @@ class InducedCharge:
                                 self.layout_memo)
         self.backend.prepare(position[self.bodies.meshed], self.radius)
         rhs = self._rhs(patches, position)
-        guess = patches.free_density + self.bound_density[patches.parent]
+        if self.layout_memo.get("key") == self.warm_levels.tobytes():
+            guess = patches.free_density + self.warm_bound  # same patches as last time
+        else:
+            guess = patches.free_density + self.bound_density[patches.parent]
         plan = self.blocks.plan(patches)
         sigma, report = gmres(lambda s: plan.apply(self.backend, s), plan.precondition, rhs,
                               guess, self.tolerance)
+        self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
-        self._store_warm_start(patches, sigma)
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches, sigma, position[self.bodies.meshed], position[self.bodies.point],
             self.charge[self.bodies.point], self.backend, self.eps, self.external_field)
@@ -111,6 +118,8 @@ class InducedCharge:
         return sigma - (leak / surface)[patches.body]
 
     def _store_warm_start(self, patches: Patches, sigma: np.ndarray) -> None:
+        self.warm_levels = self.layout_memo.get("levels", np.zeros(0, dtype=np.int64))
+        self.warm_bound = sigma - patches.free_density
         area = np.bincount(patches.parent, weights=patches.area,
                            minlength=self.bodies.coarse_count)
         bound = np.bincount(patches.parent, weights=(sigma - patches.free_density) * patches.area,

@@ -65,8 +65,9 @@ class DirectBackend:
 
 
 class FmmBackend(DirectBackend):
-    """fmm3dpy.lfmm3d: sum_j q_j / |r - r_j| and its gradient to relative precision `eps`
-    (self-interactions left out). Our field is -gradient / (4 pi), our potential sum / (4 pi)."""
+    """fmm3dpy.lfmm3d: the potential sum_j q_j / (4 pi |r - r_j|) (FMM3D's Laplace kernel
+    includes the 1/(4 pi)) and its gradient to relative precision `eps`, self-interactions
+    left out. Our field is minus the gradient."""
 
     name = "fmm"
     sums_own_body = True
@@ -80,7 +81,7 @@ class FmmBackend(DirectBackend):
     def _all(self, position, charge):
         out = self.fmm.lfmm3d(eps=self.eps, sources=np.ascontiguousarray(position.T),
                               charges=np.ascontiguousarray(charge, dtype=float), pg=2)
-        return -out.grad.T / (4.0 * np.pi), out.pot / (4.0 * np.pi)
+        return -out.grad.T, out.pot
 
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
         """(M,) normal field of ALL other charges, own body included."""
@@ -96,7 +97,7 @@ class FmmBackend(DirectBackend):
         out = self.fmm.lfmm3d(eps=self.eps, sources=np.ascontiguousarray(sources.T),
                               charges=np.ascontiguousarray(charge, dtype=float),
                               targets=np.ascontiguousarray(targets.T), pgt=2)
-        return -out.gradtarg.T / (4.0 * np.pi)
+        return -out.gradtarg.T
 
 
 def make_backend(name: str, charges: int, tolerance: float):

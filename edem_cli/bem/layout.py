@@ -193,7 +193,7 @@ def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
                  is not None]
         arrays = [np.concatenate(x) for x in zip(*parts)]
         order = np.argsort(arrays[0], kind="stable")
-        memo.update(key=key, arrays=[x[order] for x in arrays])
+        memo.update(key=key, levels=levels.copy(), arrays=[x[order] for x in arrays])
     return memo["arrays"]
 
 

@@ -52,6 +52,8 @@ class ElectrostaticStage:
                 config.local_refinement, mesh_cache_dir())
         if held and self.solver is not None:
             self.solver.bound_density = np.array(held["bound_density"], dtype=float)
+            self.solver.warm_levels = np.array(held["levels"], dtype=np.int64)
+            self.solver.warm_bound = np.array(held["patch_bound_density"], dtype=float)
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
@@ -102,5 +104,6 @@ class ElectrostaticStage:
         solved at (the held forces are in the state)."""
         if self.solver is None:
             return {}
-        return {"bound_density": self.solver.bound_density,
+        return {"bound_density": self.solver.bound_density, "levels": self.solver.warm_levels,
+                "patch_bound_density": self.solver.warm_bound,
                 "energy": np.array([self.energy]), "solved_step": np.array([self.solved_step])}

@@ -1,0 +1,104 @@
+"""The Coulomb-sum backends against each other and against brute force (numpy), and the
+preconditioned GMRES against a dense solve."""
+
+import numpy as np
+import pytest
+
+from edem_cli.bem import InducedCharge
+from edem_cli.bem.backends import DirectBackend, FmmBackend
+from edem_cli.bem.layout import build_patches
+from edem_cli.bem.proxy import ProxyBackend
+from edem_cli.kernels.quaternion import from_euler
+
+SIZE = np.array([1e-3, 5e-4, 5e-4])
+
+
+def _bodies(count=10, spacing=3.2e-3, seed=2):
+    rng = np.random.default_rng(seed)
+    side = int(np.ceil(count ** (1 / 3)))
+    grid = np.stack(np.meshgrid(*[np.arange(side)] * 3, indexing="ij"), -1).reshape(-1, 3)
+    position = grid[:count] * spacing + rng.uniform(-2e-4, 2e-4, (count, 3))
+    quaternion = np.array([from_euler(*rng.uniform(0, 2 * np.pi, 3)) for _ in range(count)])
+    return np.tile(SIZE, (count, 1)), position, quaternion, rng.uniform(-1, 1, count) * 1e-12
+
+
+def _brute_force(position, charge, body):
+    """Field (M, 3) and potential (M,) at each source from other bodies' charges (numpy)."""
+    d = position[:, None, :] - position[None, :, :]
+    r = np.linalg.norm(d, axis=2)
+    other = body[:, None] != body[None, :]
+    inv = np.where(other, 1.0 / np.where(other, r, 1.0), 0.0)
+    field = np.einsum("ij,ijk->ik", charge[None, :] * inv**3, d) / (4 * np.pi)
+    return field, (inv * charge[None, :]).sum(axis=1) / (4 * np.pi)
+
+
+@pytest.fixture(scope="module")
+def patch_set():
+    semi, position, quaternion, charge = _bodies()
+    solver = InducedCharge(semi, charge, np.full(len(charge), 3.0), 1.0, np.zeros(3),
+                           patches_per_unit_sphere=200, backend="direct")
+    patches = build_patches(solver.bodies, position, quaternion, charge, refine=False)
+    rng = np.random.default_rng(4)
+    q = rng.standard_normal(patches.count) * patches.area
+    return solver, patches, position, q
+
+
+def test_direct_matches_brute_force(patch_set):
+    _, patches, _, q = patch_set
+    field, potential = DirectBackend().field_potential_others(patches.position, q, patches.body,
+                                                              patches.body_start)
+    exact_field, exact_potential = _brute_force(patches.position, q, patches.body)
+    assert np.abs(field - exact_field).max() <= 1e-12 * np.abs(exact_field).max()
+    assert np.abs(potential - exact_potential).max() <= 1e-12 * np.abs(exact_potential).max()
+    normal = DirectBackend().normal_field(patches.position, patches.normal, q, patches.body,
+                                          patches.body_start)
+    exact_normal = np.einsum("ij,ij->i", patches.normal, exact_field)
+    assert np.abs(normal - exact_normal).max() <= 1e-12 * np.abs(exact_normal).max()
+
+
+@pytest.mark.parametrize("backend", ["proxy", "fmm"])
+def test_fast_backends_match_direct(patch_set, backend):
+    solver, patches, position, q = patch_set
+    fast = ProxyBackend() if backend == "proxy" else FmmBackend(1e-9)
+    fast.prepare(position[solver.bodies.meshed], solver.radius)
+    if backend == "proxy":  # the arrangement must exercise both far levels and near pairs
+        assert {0, 1, 2} <= set(np.unique(fast.level))
+    args = (patches.position, q, patches.body, patches.body_start)
+    field, potential = fast.field_potential_others(*args)
+    exact_field, exact_potential = DirectBackend().field_potential_others(*args)
+    assert np.abs(field - exact_field).max() <= 1e-6 * np.abs(exact_field).max()
+    assert np.abs(potential - exact_potential).max() <= 1e-6 * np.abs(exact_potential).max()
+
+
+@pytest.mark.parametrize("backend", ["proxy", "fmm"])
+def test_solutions_agree_across_backends(backend):
+    semi, position, quaternion, charge = _bodies(count=8, spacing=2.6e-3)
+    field = np.array([0.0, 1e5, 0.0])
+    results = {}
+    for name in ("direct", backend):
+        solver = InducedCharge(semi, charge, np.full(len(charge), 4.0), 1.5, field,
+                               patches_per_unit_sphere=200, tolerance=1e-9, backend=name)
+        results[name] = solver.solve(position, quaternion)
+    a, b = results["direct"], results[backend]
+    assert a.report.converged and b.report.converged
+    assert np.abs(a.force - b.force).max() <= 1e-6 * np.abs(a.force).max()
+    assert np.abs(a.torque - b.torque).max() <= 1e-6 * np.abs(a.torque).max()
+    assert abs(a.energy - b.energy) <= 1e-6 * abs(a.energy)
+
+
+def test_gmres_matches_dense_solve():
+    """The preconditioned, warm-started GMRES solution equals a dense solve of the assembled
+    operator (columns from unit vectors), including refined patches."""
+    semi, position, quaternion, charge = _bodies(count=2, spacing=2.1e-3)
+    solver = InducedCharge(semi, charge, np.array([3.0, 6.0]), 1.0, np.array([2e5, 0, 0]),
+                           patches_per_unit_sphere=60, tolerance=1e-12, backend="direct")
+    solution = solver.solve(position, quaternion)
+    patches = solution.patches
+    assert patches.count > solver.bodies.coarse_count  # the close pair was refined
+    plan = solver.blocks.plan(patches)
+    dense = np.column_stack([plan.apply(solver.backend, e) for e in np.eye(patches.count)])
+    sigma = np.linalg.solve(dense, solver._rhs(patches, position))
+    sigma = solver._neutral_bound_charge(patches, sigma)
+    assert np.abs(solution.sigma - sigma).max() <= 1e-9 * np.abs(sigma).max()
+    again = solver.solve(position, quaternion)  # warm start: converged from the first guess
+    assert again.report.iterations <= 1
