@@ -46,18 +46,20 @@ class Stepper:
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
 
-    def evaluate_forces(self) -> None:
-        """detect -> contact -> electrostatics at the current positions."""
+    def evaluate_forces(self, at_step: int | None = None) -> None:
+        """detect -> contact -> electrostatics at the current positions, which are those of
+        step `at_step` (default state.step; inside step() they are already the next step's)."""
         contacts = detect(self.state, self.sim, self.contacts)
         self.elastic_energy = self.contact.apply(self.state, contacts)
-        self.electrostatic_energy = self.electrostatics.apply(self.state)
+        self.electrostatic_energy = self.electrostatics.apply(
+            self.state, self.state.step if at_step is None else at_step)
         np.add(self.state.force_contact, self.state.force_electric, out=self.total_force)
         np.add(self.state.torque_contact, self.state.torque_electric, out=self.total_torque)
 
     def step(self) -> None:
         """Advance by one time step."""
         integrate.open_step(self.state, self.sim, self.total_force, self.total_torque)
-        self.evaluate_forces()
+        self.evaluate_forces(self.state.step + 1)
         integrate.close_step(self.state, self.sim, self.total_force, self.total_torque)
 
     def stage_arrays(self) -> dict[str, dict[str, np.ndarray]]:

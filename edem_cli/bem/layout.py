@@ -85,6 +85,17 @@ def classify_bodies(semi_axes, charge, permittivity, medium_permittivity, patche
 
 
 @dataclass(frozen=True)
+class FramePatches:
+    """The same patches in their body's particle frame, normalised to a smallest semi-axis of
+    1: centre, normal (M, 3), area, curvature (M,)."""
+
+    centre: np.ndarray
+    normal: np.ndarray
+    area: np.ndarray
+    curvature: np.ndarray
+
+
+@dataclass(frozen=True)
 class Patches:
     """The patches of one solve, stored body by body (SI, inertial frame).
 
@@ -104,6 +115,7 @@ class Patches:
     kbar: np.ndarray
     dkappa: np.ndarray
     free_density: np.ndarray
+    frame: FramePatches | None = None
 
     @property
     def count(self) -> int:
@@ -222,10 +234,10 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
                                    bodies.scale * np.array([m.semi_axes.max() for m in
                                                             bodies.meshes])[bodies.shape],
                                    position[bodies.point])
-    parent, centre, normal, area, curvature = _unit_layout(bodies, levels, memo)
+    parent, centre, normal, unit_area, curvature = _unit_layout(bodies, levels, memo)
     body = coarse_body[parent]
     s = bodies.scale[body]
-    area = area * s**2
+    area = unit_area * s**2
     kt = bodies.kt[body]
     surface = np.bincount(body, weights=area, minlength=bodies.meshed.size)
     return Patches(
@@ -235,4 +247,5 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
         self_term=curvature / s * np.sqrt(area / np.pi) / 4.0, body=body,
         body_start=np.searchsorted(body, np.arange(bodies.meshed.size + 1)), parent=parent,
         kbar=(kt + 1.0) / 2.0, dkappa=1.0 - kt,
-        free_density=(charge[bodies.meshed] / surface)[body])
+        free_density=(charge[bodies.meshed] / surface)[body],
+        frame=FramePatches(centre, normal, unit_area, curvature))

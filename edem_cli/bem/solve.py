@@ -34,6 +34,7 @@ RESTART = 60
 BLAS_FROM = 4
 """Apply a block to this many bodies at once with BLAS (a matrix product), fewer by numba."""
 REFINED_CACHE_BYTES = 1 << 30
+REFINED_BLOCK_MAX = 8000
 MAX_ITERATIONS = 600
 
 
@@ -73,37 +74,38 @@ class ShapeBlocks:
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
             self.groups.append((members, block, np.linalg.inv(system)))
         self.refined = OrderedDict()
-        """(shape, kt, refinement pattern) -> (Nself, inverse) of a refined body, built
-        the second time a pattern is seen (patterns persist while bodies stay close) and kept
-        up to REFINED_CACHE_BYTES, least recently used first out."""
-        self.sightings: dict[tuple, int] = {}
+        """(shape, kt, refinement pattern) -> (Nself, inverse) of a refined body, built from
+        the normalised particle-frame patches (so the same bits whenever it is built: resumed
+        runs match) and kept up to REFINED_CACHE_BYTES, least recently used first out."""
 
     def plan(self, patches: Patches) -> "SolvePlan":
         return SolvePlan(self, patches)
 
     def refined_block(self, patches: Patches, body: int):
-        """The cached (Nself, inverse) of a refined body's patch set, or None."""
+        """The (Nself, inverse) of a refined body's patch set, or None above
+        REFINED_BLOCK_MAX patches (then it is summed directly)."""
         lo, hi = patches.body_start[body], patches.body_start[body + 1]
+        if hi - lo > REFINED_BLOCK_MAX:
+            return None
         local = patches.parent[lo:hi] - self.bodies.coarse_start[body]
         key = (int(self.bodies.shape[body]), float(self.bodies.kt[body]), local.tobytes())
         if key in self.refined:
             self.refined.move_to_end(key)
             return self.refined[key]
-        self.sightings[key] = self.sightings.get(key, 0) + 1
-        if self.sightings[key] < 2:
-            return None
-        del self.sightings[key]
         rows = slice(lo, hi)
-        block = block_normal_field(*columns(patches.position[rows]),
-                                   *columns(patches.normal[rows]), patches.area[rows])
-        block[np.diag_indices_from(block)] = patches.self_term[rows]
-        system = patches.dkappa[lo] * block
-        system[np.diag_indices_from(system)] += patches.kbar[lo]
+        frame = patches.frame
+        block = block_normal_field(*columns(frame.centre[rows]), *columns(frame.normal[rows]),
+                                   frame.area[rows])
+        block[np.diag_indices_from(block)] = frame.curvature[rows] * np.sqrt(
+            frame.area[rows] / np.pi) / 4.0
+        kt = self.bodies.kt[body]
+        system = (1.0 - kt) * block
+        system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
         entry = (block, np.linalg.inv(system))
         self.refined[key] = entry
         while sum(2 * b.nbytes for b, _ in self.refined.values()) > REFINED_CACHE_BYTES:
             self.refined.popitem(last=False)
-        return self.refined.get(key)
+        return entry
 
 
 class SolvePlan:

@@ -93,7 +93,8 @@ def compute(solver, kappa_m: float, d_over_r) -> dict[str, np.ndarray]:
 def compare(d_over_r, computed: dict, kappa_p: float, kappa_m: float, mesh_patches: int,
             graded: bool = True) -> list[dict]:
     """One row per distance: the report.json keys, then kappa_p, kappa_m, solve_patches, the
-    row's tolerance (None when not graded) and the force columns."""
+    row's tolerance (None when not graded) and the radial force on the charge F/F0 (> 0
+    repulsive), its reference and relative error (reported, not graded)."""
     energy_ref, force_ref = reference(d_over_r, kappa_p, kappa_m)
     rows = []
     for k, d in enumerate(d_over_r):
@@ -104,7 +105,7 @@ def compare(d_over_r, computed: dict, kappa_p: float, kappa_m: float, mesh_patch
             "kappa_p": kappa_p, "kappa_m": kappa_m,
             "solve_patches": int(computed["solve_patches"][k]),
             "tolerance": row_tolerance(d) if graded else None,
-            "force": float(computed["force"][k]), "force_reference": float(force_ref[k]),
+            "F_over_F0": float(computed["force"][k]), "F_over_F0_reference": float(force_ref[k]),
             "force_rel_error": float(abs(computed["force"][k] / force_ref[k] - 1.0))})
     return rows
 
@@ -156,7 +157,7 @@ def write_table(out: Path, graded: list[dict], convergence: dict[str, list[dict]
               "U_over_U0", "U_over_U0_reference", "rel_error", "F_over_F0",
               "F_over_F0_reference", "force_rel_error", "tolerance"]
     keys = ["kappa_p", "kappa_m", "patches", "solve_patches", "d_over_R", "computed",
-            "reference", "rel_error", "force", "force_reference", "force_rel_error",
+            "reference", "rel_error", "F_over_F0", "F_over_F0_reference", "force_rel_error",
             "tolerance"]
     lines = [["graded"] + [r[k] for k in keys] for r in graded]
     lines += [[label] + [r[k] for k in keys] for label, rows in convergence.items()

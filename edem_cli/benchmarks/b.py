@@ -57,6 +57,7 @@ CHIS, CHIS_QUICK = (0.1, 0.01), (0.01,)
 TOLERANCE = 0.02          # modified runs must collapse within this
 SEPARATION = 0.05         # unmodified runs must deviate by more than this
 GRID = 2001               # points of the common t_hat grid
+DEVIATIONS = ("max_overlap_deviation", "max_velocity_deviation")
 
 
 def scales(chi: float) -> dict[str, float]:
@@ -76,7 +77,8 @@ def charge() -> float:
                      * (2.0 * RADIUS) ** 2)
 
 
-def case_data(chi: float, charge_scale: float = 1.0, charged: bool = True) -> dict:
+def case_data(chi: float, charge_scale: float = 1.0, charged: bool = True,
+              name: str | None = None) -> dict:
     """The case (raw TOML data) of one run: the spheres GAP_HAT delta0 apart, approaching at
     v0, for T_HAT t0 of their own scales; charges +-q times charge_scale (0 if not charged)."""
     s = scales(chi)
@@ -84,7 +86,7 @@ def case_data(chi: float, charge_scale: float = 1.0, charged: bool = True) -> di
     q = charge() * charge_scale if charged else 0.0
     sphere = {"material": "glass", "semi_axes": [RADIUS] * 3}
     return {
-        "name": f"validate_b_chi{chi:g}",
+        "name": name or f"validate_b_chi{chi:g}",
         "time": {"dt": "auto", "duration": T_HAT * s["t0"], "output_every": 1},
         "contact": {"restitution": RESTITUTION, "friction": 0.0, "stiffness_scale": chi},
         "electrostatics": {"enabled": True},
@@ -246,14 +248,14 @@ def run(out: Path, quick: bool = False) -> Result:
         "grading": f"modified: both deviations <= {TOLERANCE:g}; unmodified: both > "
                    f"{SEPARATION:g}; steps_ratio = dt_reduced / dt_original (dt auto)",
         "original": {"dt": runs["original"]["dt"], "steps": runs["original"]["steps"]},
-        "original_vs_B4_ode": compare(curves["B4 ODE"], original),
-        "uncharged_vs_original": compare(curves["uncharged"], original),
+        "original_vs_B4_ode": dict(zip(DEVIATIONS, compare(curves["B4 ODE"], original))),
+        "uncharged_vs_original": dict(zip(DEVIATIONS, compare(curves["uncharged"], original))),
         "least_unmodified_deviation": least_off}
     files = [plot(out, grid, curves, chis, "unmodified"), plot(out, grid, curves, chis, "modified"),
              *b_output.write_tables(out, grid, curves, chis), *b_output.write_cases(out, chis)]
-    worst = max(modified, key=lambda r: r["max_overlap_deviation"])
+    smallest = min(modified, key=lambda r: r["chi"])
     headline = (f"modified collapses within {100 * max_error:.2f}%, unmodified off by >= "
                 f"{100 * least_off:.0f}% (chi = {', '.join(f'{c:g}' for c in chis)}; "
-                f"{worst['steps_ratio']:.3g}x fewer steps at chi = {worst['chi']:g})")
+                f"{smallest['steps_ratio']:.3g}x fewer steps at chi = {smallest['chi']:g})")
     return Result("b", "B reduced stiffness: head-on charged collision", passed, TOLERANCE,
                   max_error, rows, headline, details, files, time.perf_counter() - start)

@@ -39,14 +39,17 @@ def write_cases(out: Path, chis) -> list[str]:
         body = case_to_toml(validate_case(data, "benchmark b"))
         return "".join(f"# {line}\n" for line in note.splitlines()) + body
 
-    files = {"b_original.toml": text(case_data(1.0), "Benchmark B (edem validate b): original "
-                                     "stiffness. Repeat with: edem run b_original.toml")}
+    files = {"b_original.toml": text(case_data(1.0, name="validate_b_original"),
+                                     "Benchmark B (edem validate b): original stiffness. "
+                                     "Repeat with: edem run b_original.toml")}
     for chi in chis:
-        files[f"b_chi{chi:g}_modified.toml"] = text(
-            case_data(chi), f"Benchmark B: reduced stiffness chi = {chi:g}; edem scales the "
+        stem = f"b_chi{chi:g}"
+        files[f"{stem}_modified.toml"] = text(
+            case_data(chi, name=f"validate_{stem}_modified"),
+            f"Benchmark B: reduced stiffness chi = {chi:g}; edem scales the "
             "electrostatic force by chi^(2/5) (draft eq. B6).")
-        files[f"b_chi{chi:g}_unmodified.toml"] = text(
-            case_data(chi, charge_scale=chi ** -0.2),
+        files[f"{stem}_unmodified.toml"] = text(
+            case_data(chi, charge_scale=chi ** -0.2, name=f"validate_{stem}_unmodified"),
             f"Benchmark B: reduced stiffness chi = {chi:g}, electrostatic force NOT corrected.\n"
             "edem validate builds the modified case and sets Simulation.electric_force_scale "
             "= 1;\nthis file gets the same force from charges times chi^(-1/5) (F ~ q1 q2).")

@@ -57,26 +57,27 @@ class ElectrostaticStage:
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
-    def apply(self, state: ParticleState) -> float:
-        """Set electric forces (N) and torques (N m) at the current state; return the energy."""
+    def apply(self, state: ParticleState, step: int) -> float:
+        """Set electric forces (N) and torques (N m) for the current positions, those of step
+        `step`; return the energy. Solves when step is a multiple of update_every."""
         if self.solver is None or not self.solver.active:
             state.force_electric[:] = 0.0
             state.torque_electric[:] = 0.0
             return 0.0
-        due = self.solved_step < 0 or state.step % self.update_every == 0
-        if not due or self.solved_step == state.step:
+        due = self.solved_step < 0 or step % self.update_every == 0
+        if not due or self.solved_step == step:
             return self.energy
         solution = self.solver.solve(state.position, state.quaternion)
         if not solution.report.converged:
             raise SimulationDiverged(
-                f"the induced-charge solve did not converge at step {state.step} (relative "
+                f"the induced-charge solve did not converge at step {step} (relative "
                 f"residual {solution.report.residual:.2e} after {solution.report.iterations} "
                 "GMRES iterations); bodies may overlap too deeply. The last checkpoint is "
                 "kept.", detail="induced-charge solve did not converge")
         np.multiply(solution.force, self.scale, out=state.force_electric)
         np.multiply(solution.torque, self.scale, out=state.torque_electric)
         self.energy = solution.energy * self.scale
-        self.solved_step = state.step
+        self.solved_step = step
         self.last = solution
         return self.energy
 
