@@ -15,7 +15,7 @@ import numpy as np
 
 from edem_cli.kernels import coulomb
 
-AUTO_DIRECT_MAX = 20_000
+AUTO_DIRECT_MAX = 10_000
 """backend = "auto" sums directly up to this many charges and by FMM above."""
 
 
