@@ -22,6 +22,16 @@ def _inverse_distance(dx, dy, dz):
     return 1.0 / np.sqrt(r2) if r2 > 0.0 else 0.0
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def field_terms(charge, dx, dy, dz):
+    """Field components and potential (kernel units times 4 pi) of a charge at offset
+    (dx, dy, dz) from the target: q d/|d|^3 and q/|d| (zero at d = 0)."""
+    inv = _inverse_distance(dx, dy, dz)
+    w = charge * inv
+    cube = w * inv * inv
+    return cube * dx, cube * dy, cube * dz, w
+
+
 @njit(cache=True, inline="always")
 def _ranges(i, body, start, own, m):
     """The one or two source ranges (lo1, hi1, lo2, hi2) summed for target i."""
@@ -66,13 +76,8 @@ def field_and_potential(x, y, z, charge, body, start, own, field, potential):
         for lo, hi in ((lo1, hi1), (lo2, hi2)):
             for j in range(lo, hi):
                 dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
-                inv = _inverse_distance(dx, dy, dz)
-                w = charge[j] * inv
-                phi += w
-                w *= inv * inv
-                ex += w * dx
-                ey += w * dy
-                ez += w * dz
+                fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
+                ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         field[i, 0] = ex * INV_FOUR_PI
         field[i, 1] = ey * INV_FOUR_PI
         field[i, 2] = ez * INV_FOUR_PI
@@ -88,13 +93,8 @@ def field_and_potential_at(tx, ty, tz, sx, sy, sz, charge, field, potential):
         ex = ey = ez = phi = 0.0
         for j in range(sx.shape[0]):
             dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
-            inv = _inverse_distance(dx, dy, dz)
-            w = charge[j] * inv
-            phi += w
-            w *= inv * inv
-            ex += w * dx
-            ey += w * dy
-            ez += w * dz
+            fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
+            ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         field[i, 0] += ex * INV_FOUR_PI
         field[i, 1] += ey * INV_FOUR_PI
         field[i, 2] += ez * INV_FOUR_PI

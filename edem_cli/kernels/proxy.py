@@ -11,7 +11,15 @@ points on the unit sphere. Each target is summed by one thread in a fixed order.
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance
+from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance, field_terms
+
+
+@njit(cache=True, inline="always")
+def _sphere_point(centre, radius, unit, b, k, ratio):
+    """c_b + ratio R_b unit_k."""
+    r = ratio * radius[b]
+    return (centre[b, 0] + r * unit[k, 0], centre[b, 1] + r * unit[k, 1],
+            centre[b, 2] + r * unit[k, 2])
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -20,9 +28,7 @@ def sphere_potential_from_own(x, y, z, charge, start, centre, radius, unit, rati
     n, k_count = out.shape
     for task in prange(n * k_count):
         b, k = task // k_count, task % k_count
-        px = centre[b, 0] + ratio * radius[b] * unit[k, 0]
-        py = centre[b, 1] + ratio * radius[b] * unit[k, 1]
-        pz = centre[b, 2] + ratio * radius[b] * unit[k, 2]
+        px, py, pz = _sphere_point(centre, radius, unit, b, k, ratio)
         total = 0.0
         for j in range(start[b], start[b + 1]):
             total += charge[j] * _inverse_distance(px - x[j], py - y[j], pz - z[j])
@@ -39,9 +45,7 @@ def far_check_potential(centre, radius, unit, target_ratio, level, fine_x, fine_
     k_fine, k_coarse = fine.shape[1], coarse.shape[1]
     for task in prange(n * k_count):
         b, k = task // k_count, task % k_count
-        px = centre[b, 0] + target_ratio * radius[b] * unit[k, 0]
-        py = centre[b, 1] + target_ratio * radius[b] * unit[k, 1]
-        pz = centre[b, 2] + target_ratio * radius[b] * unit[k, 2]
+        px, py, pz = _sphere_point(centre, radius, unit, b, k, target_ratio)
         total = 0.0
         for c in range(n):
             if level[b, c] == 1:
@@ -89,13 +93,8 @@ def local_field_potential(x, y, z, body, centre, radius, equivalent, unit, ratio
             dx = x[i] - centre[b, 0] - r * unit[e, 0]
             dy = y[i] - centre[b, 1] - r * unit[e, 1]
             dz = z[i] - centre[b, 2] - r * unit[e, 2]
-            inv = _inverse_distance(dx, dy, dz)
-            w = equivalent[b, e] * inv
-            phi += w
-            w *= inv * inv
-            ex += w * dx
-            ey += w * dy
-            ez += w * dz
+            fx, fy, fz, p = field_terms(equivalent[b, e], dx, dy, dz)
+            ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         field[i, 0] += ex * INV_FOUR_PI
         field[i, 1] += ey * INV_FOUR_PI
         field[i, 2] += ez * INV_FOUR_PI
@@ -129,13 +128,8 @@ def near_field_potential(x, y, z, charge, body, start, near_start, near_body, fi
             c = near_body[t]
             for j in range(start[c], start[c + 1]):
                 dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
-                inv = _inverse_distance(dx, dy, dz)
-                w = charge[j] * inv
-                phi += w
-                w *= inv * inv
-                ex += w * dx
-                ey += w * dy
-                ez += w * dz
+                fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
+                ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         field[i, 0] = ex * INV_FOUR_PI
         field[i, 1] = ey * INV_FOUR_PI
         field[i, 2] = ez * INV_FOUR_PI
