@@ -9,11 +9,11 @@ dkappa = 1 - kt, eps = eps0 kappa_m) plus kbar sigma_f + dkappa eps E_f . n on b
 
 I_ij = (r_i - r_j)/(4 pi |r_i - r_j|^3), s_i = H_i sqrt(a_i/pi)/4 the curvature self-term and
 E_points the field of the point charges. The operator is linear in sigma. GMRES (right
-preconditioned, restarted) stops at ||b - A sigma|| <= tolerance ||b||, the true residual.
+preconditioned, restarted) stops at ||b - A sigma|| <= tolerance ||b|| (its residual estimate).
 
 Preconditioner: block Jacobi with each (shape, kt)'s own coarse intra-particle block, the same
-in the particle frame for every body of that shape, inverted once. Refined patches are
-restricted to their parent (area-weighted mean), the block inverse applied, the result
+in the particle frame for every body of that shape, LU-factorised once. Refined patches are
+restricted to their parent (area-weighted mean), the block system solved, the result
 prolonged to the children, and the children's deviation from their parent scaled by the
 inverse diagonal.
 """
@@ -24,6 +24,7 @@ from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import lu_factor, lu_solve
 
 from edem_cli.bem.layout import Bodies, Patches
 from edem_cli.bem.backends import columns
@@ -34,7 +35,9 @@ RESTART = 60
 BLAS_FROM = 4
 """Apply a block to this many bodies at once with BLAS (a matrix product), fewer by numba."""
 REFINED_CACHE_BYTES = 1 << 30
-REFINED_BLOCK_MAX = 8000
+REFINED_BLOCK_MAX = 2500
+"""Refined bodies with more patches are summed directly (a new pattern would cost a dense
+factorisation of this size, about 0.3 s)."""
 MAX_ITERATIONS = 600
 
 
@@ -56,7 +59,7 @@ def apply_block(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
 class ShapeBlocks:
     """Per (shape, kt) group, fixed for the run: the coarse intra-particle block of the normal
     field with the self-terms on its diagonal, Nself (P, P), in the normalised particle frame
-    (it is scale-invariant), and the inverse of kbar I + dkappa Nself; plus the coarse indices
+    (it is scale-invariant), and the LU factors of kbar I + dkappa Nself; plus the coarse indices
     of the group's bodies."""
 
     def __init__(self, bodies: Bodies):
@@ -72,9 +75,9 @@ class ShapeBlocks:
                                                   * np.sqrt(mesh.area / np.pi) / 4.0)
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-            self.groups.append((members, block, np.linalg.inv(system)))
+            self.groups.append((members, block, lu_factor(system, overwrite_a=True)))
         self.refined = OrderedDict()
-        """(shape, kt, refinement pattern) -> (Nself, inverse) of a refined body, built from
+        """(shape, kt, refinement pattern) -> (Nself, LU factors) of a refined body, built from
         the normalised particle-frame patches (so the same bits whenever it is built: resumed
         runs match) and kept up to REFINED_CACHE_BYTES, least recently used first out."""
 
@@ -82,7 +85,7 @@ class ShapeBlocks:
         return SolvePlan(self, patches)
 
     def refined_block(self, patches: Patches, body: int):
-        """The (Nself, inverse) of a refined body's patch set, or None above
+        """The (Nself, LU factors) of a refined body's patch set, or None above
         REFINED_BLOCK_MAX patches (then it is summed directly)."""
         lo, hi = patches.body_start[body], patches.body_start[body + 1]
         if hi - lo > REFINED_BLOCK_MAX:
@@ -101,7 +104,7 @@ class ShapeBlocks:
         kt = self.bodies.kt[body]
         system = (1.0 - kt) * block
         system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-        entry = (block, np.linalg.inv(system))
+        entry = (block, lu_factor(system, overwrite_a=True))
         self.refined[key] = entry
         while sum(2 * b.nbytes for b, _ in self.refined.values()) > REFINED_CACHE_BYTES:
             self.refined.popitem(last=False)
@@ -125,13 +128,13 @@ class SolvePlan:
                 cached[body] = True
                 self.cached.append((slice(start[body], start[body + 1]), *entry))
         self.groups = []
-        for members, block, inverse in blocks.groups:
+        for members, block, factors in blocks.groups:
             size = block.shape[0]
             coarse = members[~cached[members]]  # cached bodies are preconditioned exactly
             self.groups.append((
                 (start[members][:, None] + np.arange(size)).ravel(),
                 (blocks.bodies.coarse_start[coarse][:, None] + np.arange(size)).ravel(),
-                plain[members].repeat(size), size, block, inverse))
+                plain[members].repeat(size), size, block, factors))
         plain |= cached  # summed with their own blocks
         self.refined_rows = np.flatnonzero(~plain[patches.body])
         self.coarse_count = blocks.bodies.coarse_count
@@ -168,11 +171,11 @@ class SolvePlan:
         coarse = np.bincount(p.parent, weights=residual * p.area,
                              minlength=self.coarse_count) / self.coarse_weight
         solved = np.empty_like(coarse)
-        for _, index, _, size, _, inverse in self.groups:
-            solved[index] = apply_block(inverse, coarse[index].reshape(-1, size)).ravel()
+        for _, index, _, size, _, factors in self.groups:
+            solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
         out = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
-        for rows, _, inverse in self.cached:
-            out[rows] = apply_block(inverse, residual[rows][None, :])[0]
+        for rows, _, factors in self.cached:
+            out[rows] = lu_solve(factors, residual[rows])
         return out
 
 

@@ -43,9 +43,10 @@ KAPPA_P, KAPPA_M = 2.5, 1.0
 PATCHES = 956
 D_OVER_R = (0.05, 0.07, 0.1, 0.14, 0.2, 0.3, 0.45, 0.65, 0.9, 1.2, 1.6, 2.0)
 D_OVER_R_QUICK = (0.05, 0.1, 0.2, 0.5, 1.0, 2.0)
-CONVERGENCE = (400, 956, 2500, 5000)
-"""patches_per_unit_sphere of the convergence series (full run), with and without local
-refinement."""
+CONVERGENCE = {True: (400, 956, 2500), False: (400, 956, 2500, 5000)}
+"""patches_per_unit_sphere of the convergence series (full run), with (True) and without local
+refinement. A refined solve builds and inverts its body's dense block for every new
+refinement pattern (bem/solve.py), about 10 s at 5000 patches, hence no refined 5000."""
 TOLERANCE = 0.01
 
 
@@ -181,8 +182,8 @@ def run(out: Path, quick: bool = False) -> Result:
                    [r for r in graded if r["kappa_m"] == KAPPA_M]}
     if not quick:
         convergence = {}
-        for refine in (True, False):
-            for patches in CONVERGENCE:
+        for refine, resolutions in CONVERGENCE.items():
+            for patches in resolutions:
                 label = f"{patches} patches" + ("" if refine else ", no refinement")
                 convergence[label] = _series(KAPPA_P, KAPPA_M, patches, refine, d_over_r,
                                              False)
