@@ -24,6 +24,17 @@ def _bytes(count: float) -> str:
         count /= 1024
 
 
+def _patch_count(case, state) -> int:
+    """Coarse patches of all meshed bodies (before local refinement)."""
+    from edem_cli.bem.layout import participants
+    from edem_cli.mesh import target_patch_count
+
+    meshed, _ = participants(state.semi_axes, state.charge, state.permittivity,
+                             case.medium.permittivity)
+    return int(sum(target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
+                   for s in state.semi_axes[meshed]))
+
+
 def _electrostatics_line(case, state) -> str:
     """Who takes part in the induced-charge solve, the coarse patch count and the backend."""
     config = case.electrostatics
@@ -31,12 +42,10 @@ def _electrostatics_line(case, state) -> str:
         return "off"
     from edem_cli.bem.backends import AUTO_DIRECT_MAX
     from edem_cli.bem.layout import participants
-    from edem_cli.mesh import target_patch_count
 
+    patches = _patch_count(case, state)
     meshed, point = participants(state.semi_axes, state.charge, state.permittivity,
                                  case.medium.permittivity)
-    patches = sum(target_patch_count(s, config.patches_per_unit_sphere)
-                  for s in state.semi_axes[meshed])
     backend = config.backend
     if backend == "auto":
         backend = "direct" if patches + point.size <= AUTO_DIRECT_MAX else "proxy"
@@ -53,6 +62,8 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
     frames = 1 + sim.steps // case.time.output_every + (
         1 if sim.steps % case.time.output_every else 0)
     per_frame = n * (3 * len(VECTOR_FIELDS) + 4) * 8 + 16 + 8 * len(ENERGY_NAMES)
+    if case.electrostatics.enabled and case.electrostatics.write_surface_charge:
+        per_frame += 8 * _patch_count(case, state)
     state_bytes = sum(a.nbytes for a in state.arrays().values())
     counts = np.bincount(state.material, minlength=len(case.material))
     dt_source = "auto" if case.time.dt == "auto" else "given"
