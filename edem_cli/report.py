@@ -31,8 +31,10 @@ def _patch_count(case, state) -> int:
 
     meshed, _ = participants(state.semi_axes, state.charge, state.permittivity,
                              case.medium.permittivity)
-    return int(sum(target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
-                   for s in state.semi_axes[meshed]))
+    shapes, count = np.unique(state.semi_axes[meshed] / state.semi_axes[meshed].min(
+        axis=1, keepdims=True), axis=0, return_counts=True) if meshed.size else ((), ())
+    return int(sum(n * target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
+                   for s, n in zip(shapes, count)))
 
 
 def _electrostatics_line(case, state) -> str:
@@ -40,15 +42,13 @@ def _electrostatics_line(case, state) -> str:
     config = case.electrostatics
     if not config.enabled:
         return "off"
-    from edem_cli.bem.backends import AUTO_DIRECT_MAX
+    from edem_cli.bem.backends import resolved_backend
     from edem_cli.bem.layout import participants
 
     patches = _patch_count(case, state)
     meshed, point = participants(state.semi_axes, state.charge, state.permittivity,
                                  case.medium.permittivity)
-    backend = config.backend
-    if backend == "auto":
-        backend = "direct" if patches + point.size <= AUTO_DIRECT_MAX else "proxy"
+    backend = resolved_backend(config.backend, patches + point.size)
     return (f"{meshed.size} meshed bodies ({patches} patches before local refinement), "
             f"{point.size} point charges; backend {backend}, solve every "
             f"{config.update_every} steps")

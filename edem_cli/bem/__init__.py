@@ -14,7 +14,8 @@ import numpy as np
 
 from edem_cli.bem.backends import make_backend
 from edem_cli.bem.forces import electrostatic_forces
-from edem_cli.bem.layout import Bodies, Patches, build_patches, classify_bodies
+from edem_cli.bem.layout import (Bodies, Patches, bounding_radius, build_patches,
+                                 classify_bodies)
 from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
 
 VACUUM_PERMITTIVITY = 8.8541878128e-12
@@ -43,8 +44,7 @@ class InducedCharge:
                                               medium_permittivity, patches_per_unit_sphere,
                                               cache_dir)
         self.charge = np.asarray(charge, dtype=float)
-        self.radius = np.asarray(semi_axes, dtype=float)[self.bodies.meshed].max(axis=1) \
-            if self.bodies.meshed.size else np.zeros(0)
+        self.radius = bounding_radius(self.bodies)
         self.count = semi_axes.shape[0]
         self.eps = VACUUM_PERMITTIVITY * medium_permittivity
         self.external_field = np.asarray(external_field, dtype=float)
@@ -57,6 +57,9 @@ class InducedCharge:
         self.bound_density = np.zeros(self.bodies.coarse_count)
         """Warm start: bound charge density (C/m^2) per coarse patch, area-weighted over
         children ..."""
+        self.neutral_bound_density = np.zeros(self.bodies.coarse_count)
+        """Bound density per coarse patch of the last solve after the neutrality correction:
+        what the forces used (written as frames/surface_charge)."""
         self.warm_levels = np.zeros(0, dtype=np.int64)
         self.warm_bound = np.zeros(0)
         """... and per patch of the last solve with its refinement levels, used when the
@@ -98,6 +101,7 @@ class InducedCharge:
                               guess, self.tolerance)
         self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
+        self.neutral_bound_density = self._coarse(patches, sigma - patches.free_density)
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches, sigma, position[self.bodies.meshed], position[self.bodies.point],
             self.charge[self.bodies.point], self.backend, self.eps, self.external_field)
@@ -117,11 +121,14 @@ class InducedCharge:
         surface = np.bincount(patches.body, weights=patches.area, minlength=count)
         return sigma - (leak / surface)[patches.body]
 
+    def _coarse(self, patches: Patches, density: np.ndarray) -> np.ndarray:
+        """(C,) area-weighted mean of a patch density over each coarse patch's children."""
+        count = self.bodies.coarse_count
+        area = np.bincount(patches.parent, weights=patches.area, minlength=count)
+        total = np.bincount(patches.parent, weights=density * patches.area, minlength=count)
+        return total / np.where(area > 0, area, 1.0)
+
     def _store_warm_start(self, patches: Patches, sigma: np.ndarray) -> None:
         self.warm_levels = self.layout_memo.get("levels", np.zeros(0, dtype=np.int64))
         self.warm_bound = sigma - patches.free_density
-        area = np.bincount(patches.parent, weights=patches.area,
-                           minlength=self.bodies.coarse_count)
-        bound = np.bincount(patches.parent, weights=(sigma - patches.free_density) * patches.area,
-                            minlength=self.bodies.coarse_count)
-        self.bound_density = bound / np.where(area > 0, area, 1.0)
+        self.bound_density = self._coarse(patches, self.warm_bound)

@@ -1,5 +1,5 @@
-"""Coulomb sums behind one interface: `direct` (numba, exact, O(M^2)) and `fmm` (fmm3dpy, the
-Flatiron FMM3D Laplace kernel at a chosen precision, O(M)).
+"""Coulomb sums behind one interface: `direct` (numba, exact, O(M^2)), `fmm` (fmm3dpy, the
+Flatiron FMM3D Laplace kernel at a chosen precision, O(M)) and `proxy` (bem/proxy.py).
 
 All sums are in kernel units (field q (r - r_j)/(4 pi |r - r_j|^3), potential q/(4 pi |r - r_j|);
 divide by eps0 kappa_m for SI). Sources are stored body by body (body (M,), start (B + 1,));
@@ -16,7 +16,7 @@ import numpy as np
 from edem_cli.kernels import coulomb
 
 AUTO_DIRECT_MAX = 10_000
-"""backend = "auto" sums directly up to this many charges and by FMM above."""
+"""backend = "auto" sums directly up to this many charges and with `proxy` above."""
 
 
 def columns(points: np.ndarray):
@@ -35,7 +35,6 @@ def own_body_field_potential(position, charge, body, start):
 class DirectBackend:
     """Exact pairwise sums, parallel over targets (deterministic for any thread count)."""
 
-    name = "direct"
     sums_own_body = False
 
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
@@ -69,7 +68,6 @@ class FmmBackend(DirectBackend):
     includes the 1/(4 pi)) and its gradient to relative precision `eps`, self-interactions
     left out. Our field is minus the gradient."""
 
-    name = "fmm"
     sums_own_body = True
 
     def __init__(self, eps: float):
@@ -100,12 +98,19 @@ class FmmBackend(DirectBackend):
         return -out.gradtarg.T
 
 
+def resolved_backend(name: str, charges: int) -> str:
+    """The backend that `name` means for this many charges ("auto": direct up to
+    AUTO_DIRECT_MAX, proxy above)."""
+    if name == "auto":
+        return "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
+    return name
+
+
 def make_backend(name: str, charges: int, tolerance: float):
     """The backend `name`: "direct", "fmm", "proxy" (bem/proxy.py) or "auto" (direct up to
     AUTO_DIRECT_MAX charges, proxy above). The FMM runs 100 times tighter than the solver
     tolerance so that it does not limit it."""
-    if name == "auto":
-        name = "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
+    name = resolved_backend(name, charges)
     if name == "proxy":
         from edem_cli.bem.proxy import ProxyBackend
 

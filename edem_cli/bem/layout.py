@@ -26,8 +26,8 @@ from edem_cli.mesh.geometry import (ellipsoid_mean_curvature, flat_areas, projec
                                     subdivide, unit_normal)
 
 REFINE_NEAR = (4.0, 2.0)
-"""A patch is refined one level (4 children) when a foreign charge lies within 2 patch sizes of
-its centre, two levels (16) within 1 patch size; patch size = sqrt(4 a / sqrt 3), the edge of
+"""A patch is refined one level (4 children) when a foreign charge lies within 4 patch sizes of
+its centre, two levels (16) within 2 patch sizes; patch size = sqrt(4 a / sqrt 3), the edge of
 an equilateral triangle of area a."""
 
 
@@ -124,7 +124,8 @@ class Patches:
 
 def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
     """Particle-frame geometry of the coarse patches `coarse` refined `level` times, for a
-    normalised shape: (parent, centre, normal, area, curvature), children of a parent adjacent."""
+    normalised shape: (parent, centre, normal, area, curvature), ordered by parent (stable:
+    children of a parent adjacent, in subdivision order)."""
     body = bodies.coarse_body()[coarse]
     local = bodies.coarse_local()[coarse]
     out = []
@@ -145,7 +146,11 @@ def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
             area = (flat * (mesh.area[tri] / flat.sum(axis=1))[:, None]).ravel()
         out.append((np.repeat(coarse[pick], kids), centre, unit_normal(centre, semi), area,
                     ellipsoid_mean_curvature(centre, semi)))
-    return [np.concatenate(parts) for parts in zip(*out)] if out else None
+    if not out:
+        return None
+    arrays = [np.concatenate(parts) for parts in zip(*out)]
+    order = np.argsort(arrays[0], kind="stable")  # shapes were taken one at a time
+    return [x[order] for x in arrays]
 
 
 def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: np.ndarray,
@@ -209,6 +214,12 @@ def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
     return memo["arrays"]
 
 
+def bounding_radius(bodies: Bodies) -> np.ndarray:
+    """(B,) m: each meshed body's largest semi-axis."""
+    return bodies.scale * np.array([m.semi_axes.max() for m in bodies.meshes])[bodies.shape] \
+        if bodies.meshes else np.zeros(0)
+
+
 def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
                   charge: np.ndarray, refine: bool = True, memo: dict | None = None) -> Patches:
     """The patch set at the current positions (m) and orientations, refined near other bodies
@@ -231,9 +242,7 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
     if refine:
         size = np.sqrt(4.0 / np.sqrt(3.0) * unit[3]) * scale
         levels = refinement_levels(bodies, coarse_position, size, position[bodies.meshed],
-                                   bodies.scale * np.array([m.semi_axes.max() for m in
-                                                            bodies.meshes])[bodies.shape],
-                                   position[bodies.point])
+                                   bounding_radius(bodies), position[bodies.point])
     parent, centre, normal, unit_area, curvature = _unit_layout(bodies, levels, memo)
     body = coarse_body[parent]
     s = bodies.scale[body]

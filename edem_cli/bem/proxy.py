@@ -9,8 +9,10 @@ For each meshed body (centre c, bounding radius R = its largest semi-axis):
   body's patches (all inside R).
 Bodies b, c are far when D >= DOWN_CHECK R_b + UP_CHECK R_c and D >= DOWN_EQUIV R_b +
 UP_EQUIV R_c (D the centre distance); all other pairs are summed directly. Costs per product:
-K M for the upward and downward steps, K^2 per far pair, direct sums over near pairs: close to
-linear in M for dilute systems of many bodies. Point charges are summed directly. Accuracy
+K M for the upward and downward steps, K K' per far pair (K' = K or COARSE_POINTS), direct
+sums over near pairs: linear in M at a fixed number of bodies, and with a B^2 K K' term that
+stays small up to a few hundred bodies (measured in bench/electrostatics.py). The pair table
+is dense (B, B). Point charges are summed directly. Accuracy
 is set by K and the radius ratios; it is checked against the direct backend in the tests.
 """
 
@@ -47,7 +49,6 @@ def _fit(unit: np.ndarray, check: float, equivalent: float) -> np.ndarray:
 
 
 class ProxyBackend(DirectBackend):
-    name = "proxy"
     sums_own_body = False
 
     def __init__(self, points: int = PROXY_POINTS):

@@ -170,7 +170,7 @@ class SolvePlan:
         p = self.patches
         coarse = np.bincount(p.parent, weights=residual * p.area,
                              minlength=self.coarse_count) / self.coarse_weight
-        solved = np.empty_like(coarse)
+        solved = np.zeros_like(coarse)
         for _, index, _, size, _, factors in self.groups:
             solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
         out = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal

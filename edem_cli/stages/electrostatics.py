@@ -35,13 +35,10 @@ class ElectrostaticStage:
         config = sim.case.electrostatics
         self.update_every = config.update_every
         self.scale = sim.electric_force_scale
-        self.labels = sim.labels
         self.write_surface_charge = config.write_surface_charge
         self.solver = None
         self.energy = 0.0
         self.solved_step = -1
-        self.last = None
-        """The last bem.Solution (None before the first solve or after a resume)."""
         if config.enabled:
             from edem_cli.bem import InducedCharge
 
@@ -54,6 +51,8 @@ class ElectrostaticStage:
             self.solver.bound_density = np.array(held["bound_density"], dtype=float)
             self.solver.warm_levels = np.array(held["levels"], dtype=np.int64)
             self.solver.warm_bound = np.array(held["patch_bound_density"], dtype=float)
+            self.solver.neutral_bound_density = np.array(held["neutral_bound_density"],
+                                                         dtype=float)
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
@@ -78,13 +77,13 @@ class ElectrostaticStage:
         np.multiply(solution.torque, self.scale, out=state.torque_electric)
         self.energy = solution.energy * self.scale
         self.solved_step = step
-        self.last = solution
         return self.energy
 
     def surface(self) -> dict[str, np.ndarray] | None:
         """The static surface datasets of the trajectory (io/trajectory.py), or None unless
         write_surface_charge is set."""
-        if self.solver is None or not self.write_surface_charge:
+        if self.solver is None or not self.write_surface_charge or \
+                self.solver.bodies.coarse_count == 0:
             return None
         bodies = self.solver.bodies
         out = {"particle": bodies.meshed, "mesh": bodies.shape, "scale": bodies.scale,
@@ -96,15 +95,18 @@ class ElectrostaticStage:
 
     def surface_charge(self) -> np.ndarray | None:
         """(C,) total charge density (C/m^2) of every coarse patch at the last solve."""
-        if self.solver is None or not self.write_surface_charge:
+        if self.solver is None or not self.write_surface_charge or \
+                self.solver.bodies.coarse_count == 0:
             return None
-        return self.solver.coarse_free_density() + self.solver.bound_density
+        return self.solver.coarse_free_density() + self.solver.neutral_bound_density
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What a checkpoint keeps: the warm start, the held energy and the step it was
         solved at (the held forces are in the state)."""
         if self.solver is None:
             return {}
-        return {"bound_density": self.solver.bound_density, "levels": self.solver.warm_levels,
-                "patch_bound_density": self.solver.warm_bound,
+        return {"bound_density": self.solver.bound_density.copy(),
+                "levels": self.solver.warm_levels.copy(),
+                "patch_bound_density": self.solver.warm_bound.copy(),
+                "neutral_bound_density": self.solver.neutral_bound_density.copy(),
                 "energy": np.array([self.energy]), "solved_step": np.array([self.solved_step])}
