@@ -33,6 +33,18 @@ def field_terms(charge, dx, dy, dz):
 
 
 @njit(cache=True, inline="always")
+def store_field(field, potential, i, ex, ey, ez, phi, add):
+    """Write (add=False) or add (add=True) target i's sums, times 1/(4 pi), to field and
+    potential."""
+    if not add:
+        field[i, 0] = field[i, 1] = field[i, 2] = potential[i] = 0.0
+    field[i, 0] += ex * INV_FOUR_PI
+    field[i, 1] += ey * INV_FOUR_PI
+    field[i, 2] += ez * INV_FOUR_PI
+    potential[i] += phi * INV_FOUR_PI
+
+
+@njit(cache=True, inline="always")
 def _ranges(i, body, start, own, m):
     """The one or two source ranges (lo1, hi1, lo2, hi2) summed for target i."""
     b = body[i]
@@ -78,10 +90,7 @@ def field_and_potential(x, y, z, charge, body, start, own, field, potential):
                 dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
                 fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
                 ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
-        field[i, 0] = ex * INV_FOUR_PI
-        field[i, 1] = ey * INV_FOUR_PI
-        field[i, 2] = ez * INV_FOUR_PI
-        potential[i] = phi * INV_FOUR_PI
+        store_field(field, potential, i, ex, ey, ez, phi, False)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -95,10 +104,7 @@ def field_and_potential_at(tx, ty, tz, sx, sy, sz, charge, field, potential):
             dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
             fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
             ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
-        field[i, 0] += ex * INV_FOUR_PI
-        field[i, 1] += ey * INV_FOUR_PI
-        field[i, 2] += ez * INV_FOUR_PI
-        potential[i] += phi * INV_FOUR_PI
+        store_field(field, potential, i, ex, ey, ez, phi, True)
 
 
 @njit(cache=True, parallel=True, fastmath=True)

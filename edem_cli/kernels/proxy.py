@@ -11,7 +11,7 @@ points on the unit sphere. Each target is summed by one thread in a fixed order.
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance, field_terms
+from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance, field_terms, store_field
 
 
 @njit(cache=True, inline="always")
@@ -95,10 +95,7 @@ def local_field_potential(x, y, z, body, centre, radius, equivalent, unit, ratio
             dz = z[i] - centre[b, 2] - r * unit[e, 2]
             fx, fy, fz, p = field_terms(equivalent[b, e], dx, dy, dz)
             ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
-        field[i, 0] += ex * INV_FOUR_PI
-        field[i, 1] += ey * INV_FOUR_PI
-        field[i, 2] += ez * INV_FOUR_PI
-        potential[i] += phi * INV_FOUR_PI
+        store_field(field, potential, i, ex, ey, ez, phi, True)
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -130,7 +127,4 @@ def near_field_potential(x, y, z, charge, body, start, near_start, near_body, fi
                 dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
                 fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
                 ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
-        field[i, 0] = ex * INV_FOUR_PI
-        field[i, 1] = ey * INV_FOUR_PI
-        field[i, 2] = ez * INV_FOUR_PI
-        potential[i] = phi * INV_FOUR_PI
+        store_field(field, potential, i, ex, ey, ez, phi, False)
