@@ -64,15 +64,27 @@ class RunLog:
         self.handle.close()
 
 
-def _assert_finite(state, sim) -> None:
-    bad = ~state.is_finite()
-    if bad.any():
-        names = ", ".join(sim.labels[i] for i in np.flatnonzero(bad)[:5])
-        what = f"non-finite state of {names}{' and others' if bad.sum() > 5 else ''}"
-        raise SimulationDiverged(
-            f"the simulation diverged at step {state.step}: {what}. The last checkpoint is "
-            f"kept; try a smaller time.dt (now {sim.dt:.3g} s, safe estimate "
-            f"{sim.safe_dt:.3g} s).", detail=what)
+SLICE_SECONDS = 0.2
+"""Wall time of one call to Stepper.advance between checks of Ctrl-C and progress."""
+
+
+def _next_multiple(step: int, every: int) -> int:
+    return (step // every + 1) * every
+
+
+class _Pace:
+    """How many steps fit in about SLICE_SECONDS, from the last slice's speed."""
+
+    def __init__(self):
+        self.steps = 1
+        self.started = 0.0
+
+    def start(self) -> None:
+        self.started = clock.perf_counter()
+
+    def stop(self, steps: int) -> None:
+        per_step = (clock.perf_counter() - self.started) / steps
+        self.steps = max(1, min(1000, int(SLICE_SECONDS / max(per_step, 1e-9))))
 
 
 class _StopFlag:
@@ -119,7 +131,7 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
     from edem_cli.io.checkpoint import write_checkpoint
     from edem_cli.io.trajectory import TrajectoryWriter
     from edem_cli.stages.detect import ContactList
-    from edem_cli.stepper import Stepper
+    from edem_cli.stepper import Stepper, assert_finite
 
     state, sim = build(case)
     if resume:
@@ -145,7 +157,7 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
     if not resume:
         try:
             stepper.evaluate_forces()
-            _assert_finite(state, sim)
+            assert_finite(state, sim)
         except SimulationDiverged as exc:
             raise CaseError(f"the initial state cannot be simulated: {exc.detail} at step 0. "
                             "Start from a state with shallower overlaps (contact."
@@ -183,20 +195,26 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
             writer.append(state, 0.0, stepper.energies(),
                           stepper.electrostatics.surface_charge())
             write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
+        pace = _Pace()
         with _StopFlag() as stop:
             while state.step < sim.steps:
-                stepper.step()
-                if not (np.isfinite(state.position).all() and np.isfinite(state.velocity).all()):
-                    _assert_finite(state, sim)
+                # Up to the next frame, checkpoint or end, in slices of about SLICE_SECONDS
+                # so that Ctrl-C and progress stay responsive.
+                boundary = min(sim.steps, _next_multiple(state.step, every_output),
+                               _next_multiple(state.step, every_checkpoint))
+                steps = min(boundary - state.step, pace.steps)
+                pace.start()
+                stepper.advance(steps)
+                pace.stop(steps)
                 if state.step % every_output == 0 or state.step == sim.steps:
                     writer.append(state, state.step * sim.dt, stepper.energies(),
                                   stepper.electrostatics.surface_charge())
                 if state.step % every_checkpoint == 0 and state.step < sim.steps:
-                    _assert_finite(state, sim)
+                    assert_finite(state, sim)
                     save()
                     log.write(f"checkpoint at step {state.step}")
                 if stop.raised:
-                    _assert_finite(state, sim)
+                    assert_finite(state, sim)
                     save()
                     log.write(f"interrupted at step {state.step}; checkpoint written")
                     raise Interrupted(f"interrupted at step {state.step}; checkpoint written to "
@@ -205,7 +223,7 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
                 if progress is not None and now - last_report > 0.1:
                     progress(state.step - first_step, sim.steps - first_step)
                     last_report = now
-        _assert_finite(state, sim)
+        assert_finite(state, sim)
         save()
     except SimulationDiverged as exc:
         log.write(str(exc))

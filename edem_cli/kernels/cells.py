@@ -71,37 +71,53 @@ def _cell_grid(position, box_min, box_length, periodic, cell_edge):
 @njit(cache=True)
 def _scan(position, radius, pad, box_length, periodic, dims, cell_of, order, start, pairs,
           store):
+    """Count (store False) or write (store True) the pairs i < j within reach. Scalar code:
+    no array is allocated per particle or per candidate."""
     count = 0
     neighbour = np.empty(27, dtype=np.int64)
+    inverse_box = np.empty(3)
+    for k in range(3):
+        inverse_box[k] = 1.0 / box_length[k]
     for i in range(position.shape[0]):
-        cx = cell_of[i] // (dims[1] * dims[2])
-        cy = (cell_of[i] // dims[2]) % dims[1]
-        cz = cell_of[i] % dims[2]
+        cell = (cell_of[i] // (dims[1] * dims[2]), (cell_of[i] // dims[2]) % dims[1],
+                cell_of[i] % dims[2])
         n_neighbours = 0
         for dx in range(-1, 2):
             for dy in range(-1, 2):
                 for dz in range(-1, 2):
-                    c = np.array([cx + dx, cy + dy, cz + dz])
+                    shift = (dx, dy, dz)
                     valid = True
+                    flat = 0
                     for k in range(3):
-                        if dims[k] == 1 and (dx, dy, dz)[k] != 0:
+                        c = cell[k] + shift[k]
+                        if dims[k] == 1 and shift[k] != 0:
                             valid = False
                         elif periodic[k]:
-                            c[k] %= dims[k]
-                        elif c[k] < 0 or c[k] >= dims[k]:
+                            c %= dims[k]
+                        elif c < 0 or c >= dims[k]:
                             valid = False
+                        flat = flat * dims[k] + c
                     if valid:
-                        neighbour[n_neighbours] = (c[0] * dims[1] + c[1]) * dims[2] + c[2]
+                        neighbour[n_neighbours] = flat
                         n_neighbours += 1
+        xi, yi, zi, ri = position[i, 0], position[i, 1], position[i, 2], radius[i]
         for m in range(n_neighbours):
-            cell = neighbour[m]
-            for s in range(start[cell], start[cell + 1]):
+            cell_index = neighbour[m]
+            for s in range(start[cell_index], start[cell_index + 1]):
                 j = order[s]
                 if j <= i:
                     continue
-                d = minimum_image(position[j] - position[i], box_length, periodic)
-                reach = radius[i] + radius[j] + pad
-                if d[0] * d[0] + d[1] * d[1] + d[2] * d[2] < reach * reach:
+                d0 = position[j, 0] - xi
+                d1 = position[j, 1] - yi
+                d2 = position[j, 2] - zi
+                if periodic[0]:
+                    d0 -= box_length[0] * np.floor(d0 * inverse_box[0] + 0.5)
+                if periodic[1]:
+                    d1 -= box_length[1] * np.floor(d1 * inverse_box[1] + 0.5)
+                if periodic[2]:
+                    d2 -= box_length[2] * np.floor(d2 * inverse_box[2] + 0.5)
+                reach = ri + radius[j] + pad
+                if d0 * d0 + d1 * d1 + d2 * d2 < reach * reach:
                     if store:
                         pairs[count, 0] = i
                         pairs[count, 1] = j

@@ -48,9 +48,12 @@ def store_field(field, potential, i, ex, ey, ez, phi, add):
 def _ranges(i, body, start, own, m):
     """The one or two source ranges (lo1, hi1, lo2, hi2) summed for target i."""
     b = body[i]
+    # One return: an early return in an inline function slows the caller's loop severalfold.
     if own:
-        return start[b], start[b + 1], 0, 0
-    return 0, start[b], start[b + 1], m
+        lo1, hi1, lo2, hi2 = start[b], start[b + 1], 0, 0
+    else:
+        lo1, hi1, lo2, hi2 = 0, start[b], start[b + 1], m
+    return lo1, hi1, lo2, hi2
 
 
 @njit(cache=True, parallel=True, fastmath=True)

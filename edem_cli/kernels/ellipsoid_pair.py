@@ -34,9 +34,10 @@ OVERLAPPING = 1
 
 
 @njit(cache=True, inline="always")
-def _scaled_quadric(r1, s1, r2, s2, d):
+def _scaled_quadric(r1, s1, r2, i2, d):
     """A (6-tuple a11 a12 a13 a22 a23 a33), u, w of ellipsoid 2 in the scaled frame of 1.
-    r1, r2: 9-tuples of R; s1, s2: semi-axes; d = c2 - c1 (inertial)."""
+    r1, r2: 9-tuples of R; s1: semi-axes of 1; i2: inverse semi-axes of 2;
+    d = c2 - c1 (inertial)."""
     # M = R2 R1^T diag(s1) (row-major 9-tuple), m = R2 d, D2 = diag(1/s2^2).
     mk0 = (r2[0] * r1[0] + r2[1] * r1[1] + r2[2] * r1[2]) * s1[0]
     mk1 = (r2[0] * r1[3] + r2[1] * r1[4] + r2[2] * r1[5]) * s1[1]
@@ -51,7 +52,7 @@ def _scaled_quadric(r1, s1, r2, s2, d):
     m0 = r2[0] * d[0] + r2[1] * d[1] + r2[2] * d[2]
     m1 = r2[3] * d[0] + r2[4] * d[1] + r2[5] * d[2]
     m2 = r2[6] * d[0] + r2[7] * d[1] + r2[8] * d[2]
-    i0, i1, i2 = 1.0 / (s2[0] * s2[0]), 1.0 / (s2[1] * s2[1]), 1.0 / (s2[2] * s2[2])
+    i0, i1, i2 = i2[0] * i2[0], i2[1] * i2[1], i2[2] * i2[2]
     a11 = i0 * mk[0] * mk[0] + i1 * mk[3] * mk[3] + i2 * mk[6] * mk[6]
     a12 = i0 * mk[0] * mk[1] + i1 * mk[3] * mk[4] + i2 * mk[6] * mk[7]
     a13 = i0 * mk[0] * mk[2] + i1 * mk[3] * mk[5] + i2 * mk[6] * mk[8]
@@ -89,18 +90,33 @@ def _sym_apply(m, v):
 
 
 @njit(cache=True, inline="always")
-def level_surface_root(a, u, tau_guess):
-    """Unique positive root tau* of g(tau) = |(A + tau I)^-1 u|^2 - 1 by bracketed Newton
-    (g is convex and decreasing; the caller has checked g(0) > 0). Stops when the Newton
-    step falls below 1e-15 tau, i.e. within a few ulps of the root. Returns (tau*, y(tau*)
-    as a 3-tuple)."""
+def level_surface_root(a, u, w, tau_guess, certify):
+    """Unique positive root tau* of g(tau) = |(A + tau I)^-1 u|^2 - 1 by bracketed Halley
+    iteration (g is convex and decreasing; the caller has checked g(0) > 0). Returns (tau*,
+    y(tau*) as a 3-tuple, separated).
+
+    With B = A + tau I, y = -B^-1 u and z = B^-1 y: dy/dtau = -z, g' = -2 y.z and, B being
+    symmetric, g'' = 6 |z|^2, so Halley's step -2 g g' / (2 g'^2 - g g'') costs no more than
+    Newton's and converges cubically. A step s below 1e-5 tau leaves an error of order
+    (s/tau)^3 tau < 1e-15 tau, so it is taken as the last one, and y moves with it to second
+    order, y(tau + s) = y - s z + s^2 B^-1 z.
+
+    With `certify` and a warm start tau_guess > 0, the first iteration also evaluates
+    h(tau_guess) = w - tau + u . y (module docstring); h > 0 anywhere proves max h > 0, i.e.
+    separation, and the solve stops at once with separated = True (tau is then tau_guess).
+    This is the cheap rejection of near-but-not-touching pairs."""
     lo, hi = 0.0, np.inf
     tau = tau_guess if tau_guess > 0.0 else 1.0
     y = (0.0, 0.0, 0.0)
-    for _ in range(MAX_NEWTON):
+    separated = False
+    for iteration in range(MAX_NEWTON):
         inv = _shifted_inverse(a, tau)
         x = _sym_apply(inv, u)
         y = (-x[0], -x[1], -x[2])
+        if (certify and iteration == 0 and tau_guess > 0.0
+                and w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2] > 0.0):
+            separated = True
+            break
         g = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] - 1.0
         if g == 0.0:
             break
@@ -110,13 +126,24 @@ def level_surface_root(a, u, tau_guess):
             hi = tau
         z = _sym_apply(inv, y)
         slope = -2.0 * (y[0] * z[0] + y[1] * z[1] + y[2] * z[2])
-        new = tau - g / slope
-        if abs(new - tau) <= 1e-15 * tau:
+        bend = 6.0 * (z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+        denominator = 2.0 * slope * slope - g * bend
+        if denominator > 0.0:
+            step = -2.0 * g * slope / denominator
+        else:
+            step = -g / slope
+        new = tau + step
+        if lo < new < hi and abs(step) <= 1e-5 * tau:
+            v = _sym_apply(inv, z)
+            s2 = step * step
+            y = (y[0] - step * z[0] + s2 * v[0], y[1] - step * z[1] + s2 * v[1],
+                 y[2] - step * z[2] + s2 * v[2])
+            tau = new
             break
         if not (lo < new < hi):
             new = 0.5 * (lo + hi) if hi < np.inf else 2.0 * tau + 1.0
         tau = new
-    return tau, y
+    return tau, y, separated
 
 
 @njit(cache=True, inline="always")
@@ -133,32 +160,52 @@ def mean_curvature(p, s):
 
 
 @njit(cache=True, inline="always")
+def _deepest_point(r1, s1, i1, r2, i2, d, tau_guess, certify):
+    """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
+    the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point,
+    whether centre 2 lies outside 1, and whether a warm start certified separation (see
+    level_surface_root; the geometry is then zero). i1, i2: inverse semi-axes."""
+    # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
+    c0 = (r1[0] * d[0] + r1[1] * d[1] + r1[2] * d[2]) * i1[0]
+    c1 = (r1[3] * d[0] + r1[4] * d[1] + r1[5] * d[2]) * i1[1]
+    c2 = (r1[6] * d[0] + r1[7] * d[1] + r1[8] * d[2]) * i1[2]
+    outside = c0 * c0 + c1 * c1 + c2 * c2 > 1.0
+    a, u, w = _scaled_quadric(r1, s1, r2, i2, d)
+    separated = False
+    if outside:
+        tau, y, separated = level_surface_root(a, u, w, tau_guess, certify)
+    else:
+        tau, y = 0.0, (-c0, -c1, -c2)
+    offset = (0.0, 0.0, 0.0)
+    n = (0.0, 0.0, 0.0)
+    curvature = 0.0
+    p2_value = 1.0
+    if not separated:
+        p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
+        p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
+        g = (y[0] * i1[0], y[1] * i1[1], y[2] * i1[2])
+        offset = (r1[0] * p[0] + r1[3] * p[1] + r1[6] * p[2],
+                  r1[1] * p[0] + r1[4] * p[1] + r1[7] * p[2],
+                  r1[2] * p[0] + r1[5] * p[1] + r1[8] * p[2])
+        n = (r1[0] * g[0] + r1[3] * g[1] + r1[6] * g[2],
+             r1[1] * g[0] + r1[4] * g[1] + r1[7] * g[2],
+             r1[2] * g[0] + r1[5] * g[1] + r1[8] * g[2])
+        scale = 1.0 / np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
+        n = (n[0] * scale, n[1] * scale, n[2] * scale)
+        curvature = mean_curvature(p, s1)
+    return offset, n, curvature, tau, p2_value, outside, separated
+
+
+@njit(cache=True)
 def deepest_point(r1, s1, r2, s2, d, tau_guess):
     """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
     the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point
-    and whether centre 2 lies outside 1."""
-    # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
-    c0 = (r1[0] * d[0] + r1[1] * d[1] + r1[2] * d[2]) / s1[0]
-    c1 = (r1[3] * d[0] + r1[4] * d[1] + r1[5] * d[2]) / s1[1]
-    c2 = (r1[6] * d[0] + r1[7] * d[1] + r1[8] * d[2]) / s1[2]
-    outside = c0 * c0 + c1 * c1 + c2 * c2 > 1.0
-    a, u, w = _scaled_quadric(r1, s1, r2, s2, d)
-    if outside:
-        tau, y = level_surface_root(a, u, tau_guess)
-    else:
-        tau, y = 0.0, (-c0, -c1, -c2)
-    p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
-    p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
-    g = (y[0] / s1[0], y[1] / s1[1], y[2] / s1[2])
-    offset = (r1[0] * p[0] + r1[3] * p[1] + r1[6] * p[2],
-              r1[1] * p[0] + r1[4] * p[1] + r1[7] * p[2],
-              r1[2] * p[0] + r1[5] * p[1] + r1[8] * p[2])
-    n = (r1[0] * g[0] + r1[3] * g[1] + r1[6] * g[2],
-         r1[1] * g[0] + r1[4] * g[1] + r1[7] * g[2],
-         r1[2] * g[0] + r1[5] * g[1] + r1[8] * g[2])
-    norm = np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-    n = (n[0] / norm, n[1] / norm, n[2] / norm)
-    return offset, n, mean_curvature(p, s1), tau, p2_value, outside
+    and whether centre 2 lies outside 1. r1, r2: rows of R; s1, s2: semi-axes."""
+    i1 = (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2])
+    i2 = (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2])
+    offset, n, curvature, tau, p2_value, outside, _ = _deepest_point(
+        r1, (s1[0], s1[1], s1[2]), i1, r2, i2, d, tau_guess, False)
+    return offset, n, curvature, tau, p2_value, outside
 
 
 @njit(cache=True)
@@ -170,20 +217,33 @@ def pair_contact(q1, s1, q2, s2, d, tau1_guess, tau2_guess):
     H1, H2 (1/m), tau1, tau2). status is OVERLAPPING, SEPARATED, or PATHOLOGICAL (a centre
     inside the other body); the geometry is only meaningful when OVERLAPPING.
     x_C = (x_C,1 + x_C,2)/2 and delta = |x_C,1 - x_C,2| (PHYSICS.md section 3)."""
-    r1 = rotation_rows(q1)
-    r2 = rotation_rows(q2)
-    off1, n1, h1, tau1, p2_at_1, outside1 = deepest_point(r1, s1, r2, s2, d, tau1_guess)
+    return pair_contact_rows(rotation_rows(q1), s1, rotation_rows(q2), s2, d, tau1_guess,
+                             tau2_guess)
+
+
+@njit(cache=True, error_model="numpy")
+def pair_contact_rows(r1, s1, r2, s2, d, tau1_guess, tau2_guess):
+    """pair_contact with the rotations R(q1), R(q2) given as row-major 9-tuples. A warm
+    start tau1_guess > 0 that certifies separation returns SEPARATED with tau1 unchanged."""
+    i1 = (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2])
+    i2 = (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2])
+    off1, n1, h1, tau1, p2_at_1, outside1, certified = _deepest_point(
+        r1, s1, i1, r2, i2, d, tau1_guess, True)
     zero3 = (0.0, 0.0, 0.0)
+    status, delta, mid, h2, tau2 = SEPARATED, 0.0, zero3, 0.0, tau2_guess
     if not outside1:
-        return PATHOLOGICAL, 0.0, n1, zero3, h1, 0.0, tau1, 0.0
-    if p2_at_1 >= 0.0:
-        return SEPARATED, 0.0, n1, zero3, h1, 0.0, tau1, tau2_guess
-    neg = (-d[0], -d[1], -d[2])
-    off2, n2, h2, tau2, p1_at_2, outside2 = deepest_point(r2, s2, r1, s1, neg, tau2_guess)
-    if not outside2:
-        return PATHOLOGICAL, 0.0, n1, zero3, h1, h2, tau1, tau2
-    # x_C,2 - c1 = d + off2
-    e = (d[0] + off2[0] - off1[0], d[1] + off2[1] - off1[1], d[2] + off2[2] - off1[2])
-    delta = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-    mid = (off1[0] + 0.5 * e[0], off1[1] + 0.5 * e[1], off1[2] + 0.5 * e[2])
-    return OVERLAPPING, delta, n1, mid, h1, h2, tau1, tau2
+        status = PATHOLOGICAL
+    elif not certified and p2_at_1 < 0.0:
+        neg = (-d[0], -d[1], -d[2])
+        off2, n2, h2, tau2, p1_at_2, outside2, _ = _deepest_point(r2, s2, i2, r1, i1, neg,
+                                                                 tau2_guess, False)
+        if not outside2:
+            status = PATHOLOGICAL
+        else:
+            # x_C,2 - c1 = d + off2
+            e = (d[0] + off2[0] - off1[0], d[1] + off2[1] - off1[1],
+                 d[2] + off2[2] - off1[2])
+            delta = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+            mid = (off1[0] + 0.5 * e[0], off1[1] + 0.5 * e[1], off1[2] + 0.5 * e[2])
+            status = OVERLAPPING
+    return status, delta, n1, mid, h1, h2, tau1, tau2

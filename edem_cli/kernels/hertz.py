@@ -33,13 +33,22 @@ def damping_ratio(restitution):
     return -np.sqrt(5.0) * log_e / np.sqrt(np.pi * np.pi + log_e * log_e)
 
 
+@njit(cache=True)
+def tangential_damping_table(e_star, g_star):
+    """sqrt(4 G*/E*) per material pair (dimensionless): eta_T / eta_N of the spring model."""
+    return np.sqrt(4.0 * g_star / e_star)
+
+
 @njit(cache=True, inline="always")
-def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu, dt, model):
+def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, tangential_damping, m_star,
+                  alpha, mu, dt, model):
     """Force on body i (3-tuple), the updated tangential history (3-tuple) and the elastic
     energy (8/15) E* sqrt(R*) delta^(5/2) + k_t |xi|^2 / 2 (J) of one contact.
 
     delta m; n unit 3-tuple from i to j; v_rel = v_C,i - v_C,j (m/s); xi tangential spring
-    displacement (m); r_star m; e_star, g_star Pa; m_star kg; dt s; model SPRING or SLIDING."""
+    displacement (m); r_star m; e_star, g_star Pa; tangential_damping = sqrt(4 G*/E*)
+    (tangential_damping_table); m_star kg; dt s; model SPRING or SLIDING. Divisions and
+    square roots are the cost of a contact, so each is done once."""
     root = np.sqrt(r_star * delta)
     k_n = 4.0 / 3.0 * e_star * root
     v_n = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
@@ -50,18 +59,28 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
     limit = mu * abs(f_n)
     energy = 8.0 / 15.0 * e_star * root * delta * delta
     if model == SPRING:
-        # Rotate the history into the current tangent plane, keeping its length.
+        # Rotate the history into the current tangent plane, keeping its length: the
+        # projection keeps the fraction 1 - r of |xi|^2, r = (xi . n)^2 / |xi|^2, so the
+        # length comes back with (1 - r)^(-1/2). The normal turns little per step, and for
+        # r < 1e-4 the series 1 + r/2 + 3r^2/8 + 5r^3/16 is exact to rounding (next term
+        # 35 r^4 / 128 < 3e-17) and spares a square root.
         xn = xi[0] * n[0] + xi[1] * n[1] + xi[2] * n[2]
         x0, x1, x2 = xi[0], xi[1], xi[2]
-        if xn != 0.0:
+        old2 = x0 * x0 + x1 * x1 + x2 * x2
+        if xn != 0.0 and old2 > 0.0:
             x0, x1, x2 = x0 - xn * n[0], x1 - xn * n[1], x2 - xn * n[2]
-            new2 = x0 * x0 + x1 * x1 + x2 * x2
-            if new2 > 0.0:
-                scale = np.sqrt((new2 + xn * xn) / new2)
+            r = xn * xn / old2
+            if r < 1e-4:
+                scale = 1.0 + r * (0.5 + r * (0.375 + r * 0.3125))
                 x0, x1, x2 = x0 * scale, x1 * scale, x2 * scale
+            else:
+                new2 = x0 * x0 + x1 * x1 + x2 * x2
+                if new2 > 0.0:
+                    scale = np.sqrt(old2 / new2)
+                    x0, x1, x2 = x0 * scale, x1 * scale, x2 * scale
         x0, x1, x2 = x0 + vt0 * dt, x1 + vt1 * dt, x2 + vt2 * dt
         # alpha sqrt((2/3) m* k_t) = eta_N sqrt(4 G*/E*), since k_t/k_N = 6 G*/E*.
-        eta_t = eta_n * np.sqrt(4.0 * g_star / e_star)
+        eta_t = eta_n * tangential_damping
         ft0 = -k_t * x0 - eta_t * vt0
         ft1 = -k_t * x1 - eta_t * vt1
         ft2 = -k_t * x2 - eta_t * vt2
@@ -70,9 +89,10 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
             scale = limit / np.sqrt(size2)
             ft0, ft1, ft2 = ft0 * scale, ft1 * scale, ft2 * scale
             if k_t > 0.0:
-                x0 = -(ft0 + eta_t * vt0) / k_t
-                x1 = -(ft1 + eta_t * vt1) / k_t
-                x2 = -(ft2 + eta_t * vt2) / k_t
+                inverse_k_t = -1.0 / k_t
+                x0 = (ft0 + eta_t * vt0) * inverse_k_t
+                x1 = (ft1 + eta_t * vt1) * inverse_k_t
+                x2 = (ft2 + eta_t * vt2) * inverse_k_t
         energy += 0.5 * k_t * (x0 * x0 + x1 * x1 + x2 * x2)
         history = (x0, x1, x2)
     else:
@@ -80,8 +100,8 @@ def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, m_star, alpha, mu
         ft0 = ft1 = ft2 = 0.0
         if speed > 0.0:
             magnitude = min(limit, np.sqrt(m_star * k_t) * speed)
-            ft0, ft1, ft2 = -magnitude * vt0 / speed, -magnitude * vt1 / speed, \
-                -magnitude * vt2 / speed
+            along = -magnitude / speed
+            ft0, ft1, ft2 = along * vt0, along * vt1, along * vt2
         history = (0.0, 0.0, 0.0)
     force = (-f_n * n[0] + ft0, -f_n * n[1] + ft1, -f_n * n[2] + ft2)
     return force, history, energy

@@ -17,7 +17,7 @@ x += h v.
 """
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 # Scalar code throughout: these run for every particle every step, and small temporary arrays
 # would cost a heap allocation each.
@@ -27,27 +27,29 @@ from numba import njit, prange
 def _cos_sin(x):
     """(cos x, sin x); Taylor polynomials for |x| <= 0.1, where the first omitted terms
     (x^12/12!, x^11/11!) are below 1e-20 of the result, else the library functions. Rotation
-    angles per step are tiny in DEM, and this is several times cheaper."""
+    angles per step are tiny in DEM, and this is several times cheaper. The coefficients are
+    reciprocals folded at compile time: a division would cost as much as the whole rest."""
     if abs(x) > 0.1:
-        return np.cos(x), np.sin(x)
-    x2 = x * x
-    c = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0 * (
-        1.0 - x2 / 90.0))))
-    s = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0 * (1.0 - x2 / 72.0 * (
-        1.0 - x2 / 110.0)))))
+        c, s = np.cos(x), np.sin(x)
+    else:
+        x2 = x * x
+        c = 1.0 - x2 * (1.0 / 2.0) * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (
+            1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))))
+        s = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (
+            1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0) * (1.0 - x2 * (1.0 / 110.0))))))
     return c, s
 
 
 @njit(cache=True, inline="always")
-def _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, axis, h):
+def _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, axis, h):
     """Exact flow of Pi_axis^2 / (2 I_axis) over time h: the body turns by
-    phi = h Pi_axis / I_axis about its principal axis. Returns the new (q, Pi)."""
+    phi = h Pi_axis / I_axis about its principal axis (j = 1/I). Returns the new (q, Pi)."""
     if axis == 0:
-        angle = h * px / ix
+        angle = h * px * jx
     elif axis == 1:
-        angle = h * py / iy
+        angle = h * py * jy
     else:
-        angle = h * pz / iz
+        angle = h * pz * jz
     ch, sh = _cos_sin(0.5 * angle)
     c, s = ch * ch - sh * sh, 2.0 * sh * ch
     # q <- cos(phi/2) q + sin(phi/2) B_axis q, B_axis q = eq. 2.6's column for unit rate.
@@ -65,16 +67,16 @@ def _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, axis, h):
 
 
 @njit(cache=True, inline="always")
-def _free_flow(qx, qy, qz, qw, px, py, pz, ix, iy, iz, h):
-    """Symmetric splitting X(h/2) Y(h/2) Z(h) Y(h/2) X(h/2) of the free rotation; returns
-    the renormalised quaternion and the new body angular momentum."""
-    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 0, 0.5 * h)
-    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 1, 0.5 * h)
-    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 2, h)
-    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 1, 0.5 * h)
-    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, ix, iy, iz, 0, 0.5 * h)
-    norm = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    return qx / norm, qy / norm, qz / norm, qw / norm, px, py, pz
+def _free_flow(qx, qy, qz, qw, px, py, pz, jx, jy, jz, h):
+    """Symmetric splitting X(h/2) Y(h/2) Z(h) Y(h/2) X(h/2) of the free rotation (j = 1/I);
+    returns the renormalised quaternion and the new body angular momentum."""
+    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 0, 0.5 * h)
+    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 1, 0.5 * h)
+    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 2, h)
+    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 1, 0.5 * h)
+    qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 0, 0.5 * h)
+    scale = 1.0 / np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    return qx * scale, qy * scale, qz * scale, qw * scale, px, py, pz
 
 
 @njit(cache=True, inline="always")
@@ -84,14 +86,15 @@ def _spherical_rotation(qx, qy, qz, qw, wx, wy, wz, h):
     B(e) q the eq. 2.6 column for the unit rate e = Omega/|Omega|. Returns the unit q."""
     rate = np.sqrt(wx * wx + wy * wy + wz * wz)
     ch, sh = _cos_sin(0.5 * rate * h)
-    ex, ey, ez = wx / rate, wy / rate, wz / rate
+    inverse_rate = 1.0 / rate
+    ex, ey, ez = wx * inverse_rate, wy * inverse_rate, wz * inverse_rate
     bx = qw * ex - qz * ey + qy * ez
     by = qz * ex + qw * ey - qx * ez
     bz = -qy * ex + qx * ey + qw * ez
     bw = -qx * ex - qy * ey - qz * ez
     qx, qy, qz, qw = ch * qx + sh * bx, ch * qy + sh * by, ch * qz + sh * bz, ch * qw + sh * bw
-    norm = np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    return qx / norm, qy / norm, qz / norm, qw / norm
+    scale = 1.0 / np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    return qx * scale, qy * scale, qz * scale, qw * scale
 
 
 @njit(cache=True)
@@ -99,95 +102,89 @@ def free_rotation(q, omega_body, inertia, h):
     """Advance one body's orientation and body rate through torque-free motion over h s.
     Returns (q_new (4,), omega_new (3,))."""
     ix, iy, iz = inertia[0], inertia[1], inertia[2]
+    jx, jy, jz = 1.0 / ix, 1.0 / iy, 1.0 / iz
     qx, qy, qz, qw, px, py, pz = _free_flow(q[0], q[1], q[2], q[3], ix * omega_body[0],
                                             iy * omega_body[1], iz * omega_body[2],
-                                            ix, iy, iz, h)
-    return np.array([qx, qy, qz, qw]), np.array([px / ix, py / iy, pz / iz])
+                                            jx, jy, jz, h)
+    return np.array([qx, qy, qz, qw]), np.array([px * jx, py * jy, pz * jz])
 
 
-@njit(cache=True)
-def _kick_range(lo, hi, h, velocity, omega_body, quaternion, force, torque, mass, inertia,
-                gravity):
-    """Half-kick of particles lo..hi-1 in place: v += h (F/m + g); Omega += h (R(q) M) / I.
+# The per-particle updates take and return tuples, never arrays: an inline function with
+# array arguments and a branch makes numba reference-count those arrays on every call, which
+# made the kick five times slower.
+@njit(cache=True, inline="always")
+def kick_values(h, v, w, q, f, t, inverse_mass, inverse_inertia, gravity):
+    """Half-kick of one particle: v += h (F/m + g); Omega += h (R(q) M) / I.
 
-    force, torque: (N, 3) totals in the inertial frame (N, N m); gravity (3,) m/s^2;
-    mass (N,) kg; inertia (N, 3) principal moments kg m^2; h in s. R(q) of draft eq. 2.4."""
-    for n in range(lo, hi):
-        for k in range(3):
-            velocity[n, k] += h * (force[n, k] / mass[n] + gravity[k])
-        tx, ty, tz = torque[n, 0], torque[n, 1], torque[n, 2]
-        if tx == 0.0 and ty == 0.0 and tz == 0.0:
-            continue
-        e1, e2, e3, eta = quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3]
+    v (m/s), w = Omega (rad/s, particle frame), q, f = F (N) and t = M (N m) in the inertial
+    frame, inverse_inertia (1/(kg m^2), principal) and gravity (m/s^2) as tuples;
+    inverse_mass 1/kg; h s. R(q) of draft eq. 2.4. Returns (v, w)."""
+    v = (v[0] + h * (f[0] * inverse_mass + gravity[0]),
+         v[1] + h * (f[1] * inverse_mass + gravity[1]),
+         v[2] + h * (f[2] * inverse_mass + gravity[2]))
+    tx, ty, tz = t[0], t[1], t[2]
+    if tx != 0.0 or ty != 0.0 or tz != 0.0:
+        e1, e2, e3, eta = q[0], q[1], q[2], q[3]
         mx = ((1.0 - 2.0 * (e2 * e2 + e3 * e3)) * tx + 2.0 * (e1 * e2 + e3 * eta) * ty
               + 2.0 * (e1 * e3 - e2 * eta) * tz)
         my = (2.0 * (e2 * e1 - e3 * eta) * tx + (1.0 - 2.0 * (e3 * e3 + e1 * e1)) * ty
               + 2.0 * (e2 * e3 + e1 * eta) * tz)
         mz = (2.0 * (e3 * e1 + e2 * eta) * tx + 2.0 * (e3 * e2 - e1 * eta) * ty
               + (1.0 - 2.0 * (e1 * e1 + e2 * e2)) * tz)
-        omega_body[n, 0] += h * mx / inertia[n, 0]
-        omega_body[n, 1] += h * my / inertia[n, 1]
-        omega_body[n, 2] += h * mz / inertia[n, 2]
+        w = (w[0] + h * mx * inverse_inertia[0], w[1] + h * my * inverse_inertia[1],
+             w[2] + h * mz * inverse_inertia[2])
+    return v, w
 
 
-@njit(cache=True)
-def _drift_range(lo, hi, h, position, quaternion, velocity, omega_body, inertia):
-    """Drift of particles lo..hi-1 in place over h s: x += h v; (q, Omega) advanced by the
-    free-rotation splitting (or exactly, for equal moments)."""
-    for n in range(lo, hi):
-        for k in range(3):
-            position[n, k] += h * velocity[n, k]
-        ix, iy, iz = inertia[n, 0], inertia[n, 1], inertia[n, 2]
-        px, py, pz = ix * omega_body[n, 0], iy * omega_body[n, 1], iz * omega_body[n, 2]
-        if px == 0.0 and py == 0.0 and pz == 0.0:
-            continue
+@njit(cache=True, inline="always")
+def drift_values(h, x, v, q, w, inertia, inverse_inertia):
+    """Drift of one particle over h s: x += h v; (q, Omega) advanced by the free-rotation
+    splitting (or exactly, for equal moments). Tuples in (SI); returns (x, q, w)."""
+    x = (x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2])
+    if w[0] != 0.0 or w[1] != 0.0 or w[2] != 0.0:
+        ix, iy, iz = inertia[0], inertia[1], inertia[2]
         if ix == iy and iy == iz:
-            qx, qy, qz, qw = _spherical_rotation(quaternion[n, 0], quaternion[n, 1],
-                                                 quaternion[n, 2], quaternion[n, 3],
-                                                 px / ix, py / ix, pz / ix, h)
+            q = _spherical_rotation(q[0], q[1], q[2], q[3], w[0], w[1], w[2], h)
         else:
-            qx, qy, qz, qw, px, py, pz = _free_flow(quaternion[n, 0], quaternion[n, 1],
-                                                    quaternion[n, 2], quaternion[n, 3],
-                                                    px, py, pz, ix, iy, iz, h)
-        quaternion[n, 0] = qx
-        quaternion[n, 1] = qy
-        quaternion[n, 2] = qz
-        quaternion[n, 3] = qw
-        omega_body[n, 0] = px / ix
-        omega_body[n, 1] = py / iy
-        omega_body[n, 2] = pz / iz
-
-
-# Each particle is independent, so threads over contiguous chunks give the serial bits.
-CHUNKS = 64
+            jx, jy, jz = inverse_inertia[0], inverse_inertia[1], inverse_inertia[2]
+            qx, qy, qz, qw, px, py, pz = _free_flow(q[0], q[1], q[2], q[3], ix * w[0],
+                                                    iy * w[1], iz * w[2], jx, jy, jz, h)
+            q = (qx, qy, qz, qw)
+            w = (px * jx, py * jy, pz * jz)
+    return x, q, w
 
 
 @njit(cache=True)
 def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, gravity):
-    """Half-kick of every particle, one thread (see _kick_range)."""
-    _kick_range(0, velocity.shape[0], h, velocity, omega_body, quaternion, force, torque,
-                mass, inertia, gravity)
-
-
-@njit(cache=True, parallel=True)
-def kick_parallel(h, velocity, omega_body, quaternion, force, torque, mass, inertia, gravity):
-    """Half-kick of every particle, threads over CHUNKS chunks (see _kick_range)."""
-    n = velocity.shape[0]
-    for c in prange(CHUNKS):
-        _kick_range(c * n // CHUNKS, (c + 1) * n // CHUNKS, h, velocity, omega_body,
-                    quaternion, force, torque, mass, inertia, gravity)
+    """Half-kick of every particle in place, one thread (see kick_values); mass (N,) kg,
+    inertia (N, 3) kg m^2."""
+    g = (gravity[0], gravity[1], gravity[2])
+    for n in range(velocity.shape[0]):
+        v, w = kick_values(h, (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
+                           (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
+                           (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
+                            quaternion[n, 3]),
+                           (force[n, 0], force[n, 1], force[n, 2]),
+                           (torque[n, 0], torque[n, 1], torque[n, 2]), 1.0 / mass[n],
+                           (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]), g)
+        for k in range(3):
+            velocity[n, k] = v[k]
+            omega_body[n, k] = w[k]
 
 
 @njit(cache=True)
 def drift(h, position, quaternion, velocity, omega_body, inertia):
-    """Drift of every particle, one thread (see _drift_range)."""
-    _drift_range(0, position.shape[0], h, position, quaternion, velocity, omega_body, inertia)
-
-
-@njit(cache=True, parallel=True)
-def drift_parallel(h, position, quaternion, velocity, omega_body, inertia):
-    """Drift of every particle, threads over CHUNKS chunks (see _drift_range)."""
-    n = position.shape[0]
-    for c in prange(CHUNKS):
-        _drift_range(c * n // CHUNKS, (c + 1) * n // CHUNKS, h, position, quaternion,
-                     velocity, omega_body, inertia)
+    """Drift of every particle in place, one thread (see drift_values)."""
+    for n in range(position.shape[0]):
+        x, q, w = drift_values(h, (position[n, 0], position[n, 1], position[n, 2]),
+                               (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
+                               (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
+                                quaternion[n, 3]),
+                               (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
+                               (inertia[n, 0], inertia[n, 1], inertia[n, 2]),
+                               (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]))
+        for k in range(3):
+            position[n, k] = x[k]
+            omega_body[n, k] = w[k]
+        for k in range(4):
+            quaternion[n, k] = q[k]

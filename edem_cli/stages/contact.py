@@ -2,8 +2,9 @@
 
 For each candidate pair of the detect stage's list, kernels.contact_pairs.pair_forces runs
 the exact separation test, finds the contact points, normal, overlap and mean curvatures
-(kernels.ellipsoid_pair) and the force law (kernels.hertz); gather sums them per particle in
-list order. Walls are exact ellipsoid-plane contacts. A pathological overlap (a centre inside
+(kernels.ellipsoid_pair) and the force law (kernels.hertz). The per-particle pass of the
+stepper (kernels.step) sums them per particle in list order and adds the walls, exact
+ellipsoid-plane contacts. A pathological overlap (a centre inside
 the other body) or an overlap beyond MAX_OVERLAP_FRACTION of the smaller semi-axis stops
 the run as diverged.
 """
@@ -16,7 +17,7 @@ from edem_cli.build import Simulation
 from edem_cli.errors import SimulationDiverged
 from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
-from edem_cli.kernels.quaternion import to_inertial
+from edem_cli.kernels.hertz import tangential_damping_table
 from edem_cli.stages import PARALLEL_FROM
 from edem_cli.stages.detect import ContactList
 from edem_cli.state import ParticleState
@@ -38,72 +39,72 @@ def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiv
 
 
 class ContactStage:
-    """Contact forces for one system; holds the per-particle constants the kernels need."""
+    """Contact forces for one system; holds the per-particle constants the kernels need and
+    the per-pair work arrays (reused while the pair list keeps its length)."""
 
     def __init__(self, state: ParticleState, sim: Simulation):
         self.sim = sim
         self.bounding = state.semi_axes.max(axis=1)
         self.is_sphere = state.semi_axes.min(axis=1) == self.bounding
         self.smallest = state.semi_axes.min(axis=1)
+        self.inverse_smallest = 1.0 / self.smallest
+        self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.parallel = state.count >= PARALLEL_FROM
-        self.largest_overlap = 0.0
+        self.max_overlap_fraction = MAX_OVERLAP_FRACTION
+        self.chunk = np.zeros((kernels.CHUNKS, 3))
+        self._allocate(0)
+
+    def _allocate(self, count: int) -> None:
+        self.force = np.zeros((count, 3))
+        """Force on the first member of each pair (N), from the last evaluation."""
+        self.torque_i = np.zeros((count, 3))
+        self.torque_j = np.zeros((count, 3))
+        self.overlap = np.zeros(count)
+        self.status = np.zeros(count, dtype=np.int64)
+
+    @property
+    def largest_overlap(self) -> float:
         """Deepest particle-particle overlap of the last evaluation (m)."""
+        return float(self.overlap.max()) if len(self.overlap) else 0.0
 
-    def apply(self, state: ParticleState, contacts: ContactList) -> float:
-        """Set state.force_contact (N) and state.torque_contact (N m) for the current
-        positions and velocities; update the contact history; return the elastic energy (J)."""
+    def pair_forces(self, state: ParticleState, contacts: ContactList, rotation: np.ndarray,
+                    omega_inertial: np.ndarray) -> float:
+        """Forces and torques of every candidate pair at the current positions and
+        velocities (rotation rows (N, 9) and inertial angular velocities (N, 3) of the same
+        state); update the contact history; return the elastic energy of the pairs (J)."""
         sim = self.sim
-        omega_in = to_inertial(state.quaternion, state.omega_body)
         pairs = contacts.pairs
-        count = len(pairs)
-        force = np.empty((count, 3))
-        arm_i = np.empty((count, 3))
-        arm_j = np.empty((count, 3))
-        energy = np.empty(count)
-        overlap = np.empty(count)
-        status = np.empty(count, dtype=np.int64)
-        pair_forces = (kernels.pair_forces_parallel if count >= PARALLEL_FROM
+        if len(self.overlap) != len(pairs):
+            self._allocate(len(pairs))
+        pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
-        pair_forces(pairs, state.position, state.quaternion, state.velocity, omega_in,
-                    state.semi_axes, self.bounding, self.is_sphere, state.mass, state.material,
-                    sim.e_star, sim.g_star, self.box, sim.periodic, sim.damping, sim.friction,
-                    sim.dt, sim.friction_model, contacts.tau1, contacts.tau2, contacts.history,
-                    force, arm_i, arm_j, energy, overlap, status)
-        gather = kernels.gather_parallel if self.parallel else kernels.gather_serial
-        gather(contacts.start_i, contacts.order_i, contacts.start_j, contacts.order_j, force,
-               arm_i, arm_j, state.force_contact, state.torque_contact)
-        elastic = float(energy.sum())
-        wall_depth = None
-        if sim.wall_point.shape[0]:
-            wall_energy = np.empty(state.count)
-            wall_depth = np.empty(state.count)
-            wall_forces = (kernels.wall_forces_parallel if self.parallel
-                           else kernels.wall_forces_serial)
-            wall_forces(state.position, state.quaternion, state.velocity, omega_in,
-                        state.semi_axes, state.mass, state.material, sim.wall_point,
-                        sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
-                        sim.damping, sim.friction, sim.dt, sim.friction_model,
-                        contacts.wall_history, state.force_contact, state.torque_contact,
-                        wall_energy, wall_depth)
-            elastic += float(wall_energy.sum())
-        self._check_overlaps(state, pairs, overlap, status, wall_depth)
-        return elastic
+        pair_forces(pairs, state.position, rotation, state.velocity, omega_inertial,
+                    state.semi_axes, self.bounding, self.is_sphere, self.inverse_smallest,
+                    state.mass, state.material, sim.e_star, sim.g_star, self.tangential_damping,
+                    self.box, sim.periodic, sim.damping, sim.friction, sim.dt,
+                    sim.friction_model, contacts.tau1, contacts.tau2,
+                    contacts.history, self.force, self.torque_i, self.torque_j, self.overlap,
+                    self.status, self.chunk)
+        if len(pairs) and (self.chunk[:, 2].min() < 0
+                           or self.chunk[:, 1].max() > MAX_OVERLAP_FRACTION):
+            _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
+        return float(self.chunk[:, 0].sum())
 
-    def _check_overlaps(self, state: ParticleState, pairs: np.ndarray, overlap: np.ndarray,
-                        status: np.ndarray, wall_depth: np.ndarray | None) -> None:
-        sim, smallest = self.sim, self.smallest
-        self.largest_overlap = float(overlap.max()) if len(pairs) else 0.0
-        quick_limit = MAX_OVERLAP_FRACTION * smallest.min()
-        if len(pairs) and (status.min() < 0 or overlap.max() > quick_limit):
-            _check_pair_overlaps(state, sim, pairs, overlap, status, smallest)
-        if wall_depth is not None and wall_depth.max() > quick_limit:
-            deep = wall_depth > MAX_OVERLAP_FRACTION * smallest
-            if deep.any():
-                i = int(np.argmax(wall_depth / smallest))
-                raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by "
-                                f"{wall_depth[i]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of "
-                                "its smallest semi-axis")
+    def raise_wall_penetration(self, state: ParticleState, rotation: np.ndarray) -> None:
+        """Raise SimulationDiverged for the particle deepest in a wall, relative to its
+        smallest semi-axis (called when that ratio exceeds MAX_OVERLAP_FRACTION)."""
+        sim = self.sim
+        rows = rotation.reshape(-1, 3, 3)
+        # Support |D R n| of each particle along each wall normal, minus its height.
+        rn = np.einsum("nij,wj->nwi", rows, sim.wall_normal)
+        support = np.linalg.norm(rn * state.semi_axes[:, None, :], axis=2)
+        height = np.einsum("wk,nwk->nw", sim.wall_normal,
+                           state.position[:, None, :] - sim.wall_point[None, :, :])
+        depth = (support - height).max(axis=1)
+        i = int(np.argmax(depth / self.smallest))
+        raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by {depth[i]:.3g} m, "
+                        f"more than {MAX_OVERLAP_FRACTION:g} of its smallest semi-axis")
 
 
 def _check_pair_overlaps(state: ParticleState, sim: Simulation, pairs: np.ndarray,

@@ -109,11 +109,16 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     contacts.index()
 
 
-def detect(state: ParticleState, sim: Simulation, contacts: ContactList) -> ContactList:
-    """Bring the candidate list up to date with the current positions (in place)."""
+def detect(state: ParticleState, sim: Simulation, contacts: ContactList,
+           displacement_squared: float | None = None) -> ContactList:
+    """Bring the candidate list up to date with the current positions (in place).
+    displacement_squared: the largest squared displacement (m^2) since the last build, if the
+    caller has it (the stepper's particle pass computes it during the drift)."""
     skin = SKIN_FRACTION * contacts.largest_bounding
-    box = np.where(sim.periodic, sim.box_length, 1.0)
-    if max_displacement_squared(state.position, contacts.reference, box,
-                                sim.periodic) > (0.5 * skin) ** 2:
+    if displacement_squared is None:
+        box = np.where(sim.periodic, sim.box_length, 1.0)
+        displacement_squared = max_displacement_squared(state.position, contacts.reference,
+                                                        box, sim.periodic)
+    if not displacement_squared <= (0.5 * skin) ** 2:
         _rebuild(state, sim, contacts)
     return contacts

@@ -39,6 +39,7 @@ class ElectrostaticStage:
         self.solver = None
         self.energy = 0.0
         self.solved_step = -1
+        self._zeroed = False
         if config.enabled:
             from edem_cli.bem import InducedCharge
 
@@ -60,8 +61,10 @@ class ElectrostaticStage:
         """Set electric forces (N) and torques (N m) for the current positions, those of step
         `step`; return the energy. Solves when step is a multiple of update_every."""
         if self.solver is None or not self.solver.active:
-            state.force_electric[:] = 0.0
-            state.torque_electric[:] = 0.0
+            if not self._zeroed:
+                state.force_electric[:] = 0.0
+                state.torque_electric[:] = 0.0
+                self._zeroed = True
             return 0.0
         due = self.solved_step < 0 or step % self.update_every == 0
         if not due or self.solved_step == step:

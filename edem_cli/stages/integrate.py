@@ -1,35 +1,76 @@
-"""Integrate stage: velocity Verlet with the NO_SQUISH-style rotation of kernels.integrate."""
+"""Integrate stage: the per-particle pass of a step (kernels.step) and what it keeps.
+
+Velocity Verlet for translation and the NO_SQUISH-style splitting for rotation
+(kernels.integrate, PHYSICS.md section 1). The pass also gathers the pair forces per particle,
+adds the walls, and refreshes the per-particle frames (rotation rows, inertial angular
+velocity) that the next pair evaluation reads.
+"""
 
 from __future__ import annotations
 
 import numpy as np
 
 from edem_cli.build import Simulation
-from edem_cli.kernels import integrate as kernels
+from edem_cli.kernels import step as kernels
 from edem_cli.stages import PARALLEL_FROM
+from edem_cli.stages.contact import ContactStage
+from edem_cli.stages.detect import ContactList
 from edem_cli.state import ParticleState
 
 
+class ParticlePass:
+    """Runs kernels.step's pass for one system. Holds the constants 1/m (1/kg) and 1/I
+    (1/(kg m^2)), the frames rotation (N, 9) and omega_inertial (N, 3) rad/s, the totals
+    total_force (N, 3) N and total_torque (N, 3) N m, and the per-chunk results of the last
+    pass (kernels.step.WALL_ENERGY ...)."""
 
-def _kick(state: ParticleState, sim: Simulation, h: float, force: np.ndarray,
-          torque: np.ndarray) -> None:
-    kick = kernels.kick_parallel if state.count >= PARALLEL_FROM else kernels.kick
-    kick(h, state.velocity, state.omega_body, state.quaternion, force, torque, state.mass,
-         state.inertia, sim.gravity)
+    def __init__(self, state: ParticleState, sim: Simulation, contact: ContactStage):
+        self.sim = sim
+        self.contact = contact
+        self.inverse_mass = 1.0 / state.mass
+        self.inverse_inertia = 1.0 / state.inertia
+        self.rotation = np.empty((state.count, 9))
+        self.omega_inertial = np.empty((state.count, 3))
+        self.total_force = state.force_contact + state.force_electric
+        self.total_torque = state.torque_contact + state.torque_electric
+        self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
+        self.kernel = (kernels.particle_pass_parallel if state.count >= PARALLEL_FROM
+                       else kernels.particle_pass_serial)
+        self.refresh_frames(state)
 
+    def refresh_frames(self, state: ParticleState) -> None:
+        """Frames of the current orientations and angular velocities."""
+        kernels.frames(state.quaternion, state.omega_body, self.rotation, self.omega_inertial)
 
-def open_step(state: ParticleState, sim: Simulation, force: np.ndarray,
-              torque: np.ndarray) -> None:
-    """First half of a step: half-kick with the total force and torque at step n, then drift
-    over dt."""
-    _kick(state, sim, 0.5 * sim.dt, force, torque)
-    drift = kernels.drift_parallel if state.count >= PARALLEL_FROM else kernels.drift
-    drift(sim.dt, state.position, state.quaternion, state.velocity, state.omega_body,
-          state.inertia)
+    def run(self, state: ParticleState, contacts: ContactList, gather: bool, close: bool,
+            open_: bool) -> None:
+        """One pass: gather (pair forces, walls, totals), close (second half-kick), open (first
+        half-kick of the next step and the drift), in that order per particle."""
+        sim, pairs = self.sim, self.contact
+        self.kernel(
+            gather, close, open_, sim.dt, contacts.start_i, contacts.order_i, contacts.start_j,
+            contacts.order_j, pairs.force, pairs.torque_i, pairs.torque_j, sim.wall_point,
+            sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
+            sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
+            state.position, state.quaternion, state.velocity, state.omega_body,
+            state.semi_axes, pairs.smallest, state.mass, state.inertia, self.inverse_mass,
+            self.inverse_inertia, state.material, sim.gravity, state.force_electric,
+            state.torque_electric, state.force_contact, state.torque_contact, self.total_force,
+            self.total_torque, self.rotation, self.omega_inertial, contacts.reference,
+            pairs.box, sim.periodic, self.results)
 
+    def wall_energy(self) -> float:
+        """Elastic energy of the wall contacts of the last gathering pass (J)."""
+        return float(self.results[:, kernels.WALL_ENERGY].sum())
 
-def close_step(state: ParticleState, sim: Simulation, force: np.ndarray,
-               torque: np.ndarray) -> None:
-    """Second half of a step: half-kick with the totals at step n + 1; the clock advances."""
-    _kick(state, sim, 0.5 * sim.dt, force, torque)
-    state.step += 1
+    def deepest_wall_ratio(self) -> float:
+        """Deepest wall penetration / smallest semi-axis of the last gathering pass."""
+        return float(self.results[:, kernels.WALL_DEPTH].max())
+
+    def displacement_squared(self) -> float:
+        """Largest squared displacement since the list build, from the last drift (m^2)."""
+        return float(self.results[:, kernels.DISPLACEMENT].max())
+
+    def non_finite(self) -> bool:
+        """Whether the last pass left any particle's position or velocity non-finite."""
+        return bool(self.results[:, kernels.NON_FINITE].any())

@@ -15,6 +15,22 @@ def _random_quaternion(rng):
     return q / np.linalg.norm(q)
 
 
+def _random_pair(rng, reach, near_touching=None):
+    """Random semi-axes in [0.3, 1.5], orientations and a centre offset d along a random
+    direction at a fraction `reach` (lo, hi) of the sum of the largest semi-axes; with
+    near_touching (lo, hi), d is then moved to touching (Perram-Wertheim contact function)
+    and off it by a random relative amount in that range, inwards or outwards."""
+    s1, s2 = rng.uniform(0.3, 1.5, 3), rng.uniform(0.3, 1.5, 3)
+    q1, q2 = _random_quaternion(rng), _random_quaternion(rng)
+    direction = rng.normal(size=3)
+    direction /= np.linalg.norm(direction)
+    d = direction * rng.uniform(*reach) * (s1.max() + s2.max())
+    if near_touching is not None:
+        d = d / np.sqrt(contact_function(s1, q1, s2, q2, d))
+        d *= 1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(*near_touching)
+    return s1, q1, s2, q2, d
+
+
 @njit(cache=True)
 def _p2_on_surface(s1, r1, s2, r2, d, theta, phi):
     """P2 at the surface point (theta, phi) of ellipsoid 1; r1, r2 passive rotations."""
@@ -142,15 +158,8 @@ def test_separation_test_agrees_with_dense_sampling_on_10000_pairs():
     rng = np.random.default_rng(5)
     disagreements, near_touching = 0, 0
     for k in range(10000):
-        s1, s2 = rng.uniform(0.3, 1.5, 3), rng.uniform(0.3, 1.5, 3)
-        q1, q2 = _random_quaternion(rng), _random_quaternion(rng)
-        direction = rng.normal(size=3)
-        direction /= np.linalg.norm(direction)
-        d = direction * rng.uniform(0.3, 1.0) * (s1.max() + s2.max())
-        if k % 3 == 0:
-            d = d / np.sqrt(contact_function(s1, q1, s2, q2, d))
-            d *= 1.0 + rng.choice([-1.0, 1.0]) * rng.uniform(1e-3, 1e-2)
-            near_touching += 1
+        s1, q1, s2, q2, d = _random_pair(rng, (0.3, 1.0), (1e-3, 1e-2) if k % 3 == 0 else None)
+        near_touching += k % 3 == 0
         status = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)[0]
         r1, r2 = rotation_matrix(q1), rotation_matrix(q2)
         inside = np.sum((r1 @ d / s1) ** 2) < 1.0 or np.sum((r2 @ -d / s2) ** 2) < 1.0
@@ -172,3 +181,30 @@ def test_pathological_flag_matches_centre_inside():
         r1, r2 = rotation_matrix(q1), rotation_matrix(q2)
         inside = np.sum((r1 @ d / s1) ** 2) < 1.0 or np.sum((r2 @ -d / s2) ** 2) < 1.0
         assert (status == PATHOLOGICAL) == inside
+
+
+def test_warm_started_separation_certificate_agrees_with_cold_solves():
+    """A warm start tau from a nearby earlier configuration (the previous step's) may end the
+    solve at once by certifying separation (h(tau) > 0). On 3000 random pairs, a third near
+    touching (within 1e-6 to 1e-3 of it), moved by about 2% of their size since the warm
+    start was taken, the warm status equals the cold one, and the warm geometry of
+    overlapping pairs equals the cold geometry to 1e-9. (Exactly at touching the two may
+    differ by round-off: overlaps of 1e-16.)"""
+    rng = np.random.default_rng(17)
+    certified = 0
+    for k in range(3000):
+        s1, q1, s2, q2, d = _random_pair(rng, (0.5, 1.1), (1e-6, 1e-3) if k % 3 == 0 else None)
+        earlier = d + rng.normal(size=3) * 0.02 * s1.max()
+        _, _, _, _, _, _, tau1, tau2 = pair_contact(q1, s1, q2, s2, earlier, 0.0, 0.0)
+        cold = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)
+        warm = pair_contact(q1, s1, q2, s2, d, tau1, tau2)
+        assert warm[0] == cold[0]
+        if cold[0] == OVERLAPPING:
+            assert warm[1] == pytest.approx(cold[1], rel=1e-9, abs=1e-12)
+            np.testing.assert_allclose(warm[2], cold[2], atol=1e-9)
+            np.testing.assert_allclose(warm[3], cold[3], atol=1e-9 * s1.max())
+            assert warm[4] == pytest.approx(cold[4], rel=1e-9)
+            assert warm[5] == pytest.approx(cold[5], rel=1e-9)
+        elif cold[0] == SEPARATED and tau1 > 0.0 and warm[6] == tau1:
+            certified += 1
+    assert certified > 300  # the certificate is exercised, not only the full solve

@@ -1,0 +1,186 @@
+"""The per-particle pass of a time step: everything between two pair-force evaluations.
+
+Velocity Verlet with velocity-dependent contact forces (PHYSICS.md section 1, stepper.py)
+needs, per particle and with no coupling between particles,
+
+    gather   F = sum of pair forces (pair-list order) + wall forces + electric force (held)
+    close    v += dt/2 a,  Omega kicked by M         (completes step n)
+    open     v += dt/2 a,  Omega kicked by M; drift x, q over dt   (starts step n + 1)
+    frame    R(q) rows and the inertial angular velocity for the next pair evaluation;
+             displacement since the last list build; non-finite check.
+
+One pass does any run of these (flags gather, close, open), so that the close kick of one
+step and the open kick and drift of the next touch each particle once. The two kicks stay
+two separate updates, so a fused pass gives the same bits as separate ones.
+"""
+
+import numpy as np
+from numba import njit, prange
+
+from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, wall_contact
+from edem_cli.kernels.integrate import drift_values, kick_values
+from edem_cli.kernels.quaternion import rotation_rows
+
+# Per-chunk results of a pass, combined in chunk order.
+WALL_ENERGY = 0
+WALL_DEPTH = 1
+DISPLACEMENT = 2
+NON_FINITE = 3
+RESULTS = 4
+
+
+@njit(cache=True, inline="always")
+def frame_values(q, w):
+    """Rotation rows R(q) (row-major 9-tuple) and Omega_in = R^T Omega (3-tuple)."""
+    r = rotation_rows(q)
+    return r, (r[0] * w[0] + r[3] * w[1] + r[6] * w[2],
+               r[1] * w[0] + r[4] * w[1] + r[7] * w[2],
+               r[2] * w[0] + r[5] * w[1] + r[8] * w[2])
+
+
+@njit(cache=True)
+def frames(quaternion, omega_body, rotation, omega_inertial):
+    """frame_values for every particle, one thread: rotation (N, 9), omega_inertial (N, 3)."""
+    for n in range(quaternion.shape[0]):
+        r, w = frame_values((quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
+                             quaternion[n, 3]),
+                            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]))
+        for k in range(9):
+            rotation[n, k] = r[k]
+        for k in range(3):
+            omega_inertial[n, k] = w[k]
+
+
+@njit(cache=True, error_model="numpy")
+def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_j, order_j,
+                 pair_force, pair_torque_i, pair_torque_j, wall_point, wall_normal,
+                 wall_material, e_star, g_star, tangential_damping, alpha, mu, model,
+                 wall_history, position, quaternion, velocity, omega_body, semi_axes, smallest,
+                 mass, inertia, inverse_mass, inverse_inertia, material, gravity,
+                 force_electric, torque_electric, force_contact, torque_contact, total_force,
+                 total_torque, rotation, omega_inertial, reference, box_length, periodic,
+                 results):
+    """The pass over the particles of chunks first..last-1 (of CHUNKS). Arrays (N, ...) in SI
+    units as in kernels.contact_pairs and kernels.integrate; pair_* (P, 3): force on the first member and
+    torques on both, per pair; start_*/order_*: CSR of the pairs in which a particle is the
+    first / second member. rotation (N, 9), omega_inertial (N, 3) are read by the walls and
+    rewritten after a drift; reference (N, 3) m: positions at the last list build.
+    results[c] = (wall energy J, deepest wall penetration / smallest semi-axis, largest
+    squared displacement m^2 since the build, non-finite particles)."""
+    count = position.shape[0]
+    for c in range(first, last):
+        lo, hi = c * count // CHUNKS, (c + 1) * count // CHUNKS
+        half = 0.5 * dt
+        g = (gravity[0], gravity[1], gravity[2])
+        inverse_box = (1.0 / box_length[0], 1.0 / box_length[1], 1.0 / box_length[2])
+        wall_energy = 0.0
+        wall_depth = 0.0
+        displacement = 0.0
+        bad = 0
+        for n in range(lo, hi):
+            x = (position[n, 0], position[n, 1], position[n, 2])
+            v = (velocity[n, 0], velocity[n, 1], velocity[n, 2])
+            q = (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3])
+            w = (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2])
+            if gather:
+                # Pair forces in pair-list order: F as first member, -F as second.
+                f0 = f1 = f2 = t0 = t1 = t2 = 0.0
+                for k in range(start_i[n], start_i[n + 1]):
+                    p = order_i[k]
+                    f0 += pair_force[p, 0]
+                    f1 += pair_force[p, 1]
+                    f2 += pair_force[p, 2]
+                    t0 += pair_torque_i[p, 0]
+                    t1 += pair_torque_i[p, 1]
+                    t2 += pair_torque_i[p, 2]
+                for k in range(start_j[n], start_j[n + 1]):
+                    p = order_j[k]
+                    f0 -= pair_force[p, 0]
+                    f1 -= pair_force[p, 1]
+                    f2 -= pair_force[p, 2]
+                    t0 += pair_torque_j[p, 0]
+                    t1 += pair_torque_j[p, 1]
+                    t2 += pair_torque_j[p, 2]
+                if wall_point.shape[0]:
+                    r = (rotation[n, 0], rotation[n, 1], rotation[n, 2], rotation[n, 3],
+                         rotation[n, 4], rotation[n, 5], rotation[n, 6], rotation[n, 7],
+                         rotation[n, 8])
+                    s = (semi_axes[n, 0], semi_axes[n, 1], semi_axes[n, 2])
+                    w_in = (omega_inertial[n, 0], omega_inertial[n, 1], omega_inertial[n, 2])
+                    for wl in range(wall_point.shape[0]):
+                        mi, mw = material[n], wall_material[wl]
+                        depth, fw, tw, xi, u = wall_contact(
+                            x, r, s, v, w_in, (wall_point[wl, 0], wall_point[wl, 1],
+                                               wall_point[wl, 2]),
+                            (wall_normal[wl, 0], wall_normal[wl, 1], wall_normal[wl, 2]),
+                            (wall_history[n, wl, 0], wall_history[n, wl, 1],
+                             wall_history[n, wl, 2]), e_star[mi, mw], g_star[mi, mw],
+                            tangential_damping[mi, mw], mass[n], alpha, mu, dt, model)
+                        for k in range(3):
+                            wall_history[n, wl, k] = xi[k]
+                        f0, f1, f2 = f0 + fw[0], f1 + fw[1], f2 + fw[2]
+                        t0, t1, t2 = t0 + tw[0], t1 + tw[1], t2 + tw[2]
+                        wall_energy += u
+                        wall_depth = max(wall_depth, depth / smallest[n])
+                force_contact[n, 0] = f0
+                force_contact[n, 1] = f1
+                force_contact[n, 2] = f2
+                torque_contact[n, 0] = t0
+                torque_contact[n, 1] = t1
+                torque_contact[n, 2] = t2
+                total_force[n, 0] = f0 + force_electric[n, 0]
+                total_force[n, 1] = f1 + force_electric[n, 1]
+                total_force[n, 2] = f2 + force_electric[n, 2]
+                total_torque[n, 0] = t0 + torque_electric[n, 0]
+                total_torque[n, 1] = t1 + torque_electric[n, 1]
+                total_torque[n, 2] = t2 + torque_electric[n, 2]
+            if close or open_:
+                f = (total_force[n, 0], total_force[n, 1], total_force[n, 2])
+                t = (total_torque[n, 0], total_torque[n, 1], total_torque[n, 2])
+                im = inverse_mass[n]
+                j = (inverse_inertia[n, 0], inverse_inertia[n, 1], inverse_inertia[n, 2])
+                if close:
+                    v, w = kick_values(half, v, w, q, f, t, im, j, g)
+                if open_:
+                    v, w = kick_values(half, v, w, q, f, t, im, j, g)
+                    x, q, w = drift_values(dt, x, v, q, w, (inertia[n, 0], inertia[n, 1],
+                                                            inertia[n, 2]), j)
+                    r, w_in = frame_values(q, w)
+                    for k in range(9):
+                        rotation[n, k] = r[k]
+                    d2 = 0.0
+                    for k in range(3):
+                        omega_inertial[n, k] = w_in[k]
+                        position[n, k] = x[k]
+                        d = x[k] - reference[n, k]
+                        if periodic[k]:
+                            d -= box_length[k] * np.floor(d * inverse_box[k] + 0.5)
+                        d2 += d * d
+                    for k in range(4):
+                        quaternion[n, k] = q[k]
+                    if not d2 <= displacement:
+                        displacement = d2 if d2 == d2 else np.inf
+                for k in range(3):
+                    velocity[n, k] = v[k]
+                    omega_body[n, k] = w[k]
+            if not (np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2])
+                    and np.isfinite(v[0]) and np.isfinite(v[1]) and np.isfinite(v[2])):
+                bad += 1
+        results[c, WALL_ENERGY] = wall_energy
+        results[c, WALL_DEPTH] = wall_depth
+        results[c, DISPLACEMENT] = displacement
+        results[c, NON_FINITE] = bad
+
+
+@njit(cache=True, parallel=True)
+def particle_pass_parallel(*args):
+    """_pass_chunks over the CHUNKS chunks, in RUNS runs of contiguous chunks
+    over the threads."""
+    for t in prange(RUNS):
+        _pass_chunks(t * CHUNKS // RUNS, (t + 1) * CHUNKS // RUNS, *args)
+
+
+@njit(cache=True)
+def particle_pass_serial(*args):
+    """_pass_chunks over the CHUNKS chunks, one thread (same bits as parallel)."""
+    _pass_chunks(0, CHUNKS, *args)
