@@ -50,7 +50,6 @@ class ContactStage:
         self.inverse_smallest = 1.0 / self.smallest
         self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
-        self.parallel = state.count >= PARALLEL_FROM
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
         self._allocate(0)
