@@ -41,7 +41,8 @@ def _cross(a, b):
 
 
 @njit(cache=True, inline="always")
-def _rows(rotation, n):
+def stored_rows(rotation, n):
+    """Row n of a (N, 9) rotation-rows array as a 9-tuple."""
     return (rotation[n, 0], rotation[n, 1], rotation[n, 2], rotation[n, 3], rotation[n, 4],
             rotation[n, 5], rotation[n, 6], rotation[n, 7], rotation[n, 8])
 
@@ -108,7 +109,7 @@ def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_
                     mid = (along * e[0], along * e[1], along * e[2])
                     r_star = bounding[i] * bounding[j] / reach
                 else:
-                    ri, rj = _rows(rotation, i), _rows(rotation, j)
+                    ri, rj = stored_rows(rotation, i), stored_rows(rotation, j)
                     si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
                     sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
                     if _support(ri, si, e) + _support(rj, sj, e) > dist:

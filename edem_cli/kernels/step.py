@@ -17,7 +17,7 @@ two separate updates, so a fused pass gives the same bits as separate ones.
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, wall_contact
+from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows, wall_contact
 from edem_cli.kernels.integrate import drift_values, kick_values
 from edem_cli.kernels.quaternion import rotation_rows
 
@@ -102,9 +102,7 @@ def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_
                     t1 += pair_torque_j[p, 1]
                     t2 += pair_torque_j[p, 2]
                 if wall_point.shape[0]:
-                    r = (rotation[n, 0], rotation[n, 1], rotation[n, 2], rotation[n, 3],
-                         rotation[n, 4], rotation[n, 5], rotation[n, 6], rotation[n, 7],
-                         rotation[n, 8])
+                    r = stored_rows(rotation, n)
                     s = (semi_axes[n, 0], semi_axes[n, 1], semi_axes[n, 2])
                     w_in = (omega_inertial[n, 0], omega_inertial[n, 1], omega_inertial[n, 2])
                     for wl in range(wall_point.shape[0]):
