@@ -12,12 +12,18 @@ Phys. 116, 8649) written for body angular momentum Pi = I Omega (particle frame)
 
 Each sub-flow is an exact rotation, so |Pi| = |L| is conserved to round-off and the energy
 error stays bounded at O((h |Omega|)^2) without drift. Bodies with three equal moments (spheres)
-take the exact rotation about the constant Omega in one step. Translation: v += (h/2) a;
-x += h v.
+take the exact rotation about the constant Omega in one step. Bodies with two equal moments
+(spheroids: I_perp twice, I_s about the symmetry axis s) take the exact free rotation in two:
+T = |Pi|^2 / (2 I_perp) + (1/I_s - 1/I_perp) Pi_s^2 / 2, and the flows of the two terms
+commute (|Pi|^2 is a Casimir), so the sub-flow about s with rate (1/I_s - 1/I_perp) Pi_s
+followed by the rotation about the then body-fixed Pi at |Pi| / I_perp is exact.
+Translation: v += (h/2) a; x += h v.
 """
 
 import numpy as np
 from numba import njit
+
+from edem_cli.kernels.quaternion import rotation_rows
 
 # Scalar code throughout: these run for every particle every step, and small temporary arrays
 # would cost a heap allocation each.
@@ -75,26 +81,67 @@ def _free_flow(qx, qy, qz, qw, px, py, pz, jx, jy, jz, h):
     qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 2, h)
     qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 1, 0.5 * h)
     qx, qy, qz, qw, px, py, pz = _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, 0, 0.5 * h)
-    scale = 1.0 / np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    return qx * scale, qy * scale, qz * scale, qw * scale, px, py, pz
+    qx, qy, qz, qw = _unit(qx, qy, qz, qw)
+    return qx, qy, qz, qw, px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _unit(qx, qy, qz, qw):
+    """q / |q|. Rotations keep |q| = 1 up to rounding, so for |q|^2 = 1 + eps with
+    |eps| < 1e-6 the series 1/sqrt(1 + eps) = 1 - eps/2 + 3 eps^2/8 (next term 5 eps^3/16 <
+    1e-18) replaces a square root and a division."""
+    eps = qx * qx + qy * qy + qz * qz + qw * qw - 1.0
+    if abs(eps) < 1e-6:
+        scale = 1.0 - eps * (0.5 - 0.375 * eps)
+    else:
+        scale = 1.0 / np.sqrt(1.0 + eps)
+    return qx * scale, qy * scale, qz * scale, qw * scale
+
+
+@njit(cache=True, inline="always")
+def _cos_sinc_half(rate2, h):
+    """(cos(phi/2), sin(phi/2) / |Omega|) for the angle phi = |Omega| h, from |Omega|^2
+    (rad^2/s^2) and h (s). For (phi/2)^2 <= 0.01 Taylor polynomials in (phi/2)^2, exact to
+    below 1e-20 as in _cos_sin, need neither the square root of rate2 nor a division."""
+    half2 = 0.25 * h * h * rate2
+    if half2 > 0.01:
+        rate = np.sqrt(rate2)
+        return np.cos(0.5 * rate * h), np.sin(0.5 * rate * h) / rate
+    c = 1.0 - half2 * (1.0 / 2.0) * (1.0 - half2 * (1.0 / 12.0) * (1.0 - half2 * (1.0 / 30.0) * (
+        1.0 - half2 * (1.0 / 56.0) * (1.0 - half2 * (1.0 / 90.0)))))
+    sinc = 1.0 - half2 * (1.0 / 6.0) * (1.0 - half2 * (1.0 / 20.0) * (
+        1.0 - half2 * (1.0 / 42.0) * (1.0 - half2 * (1.0 / 72.0) * (1.0 - half2 * (1.0 / 110.0)))))
+    return c, 0.5 * h * sinc
 
 
 @njit(cache=True, inline="always")
 def _spherical_rotation(qx, qy, qz, qw, wx, wy, wz, h):
     """Exact torque-free rotation of a body with equal principal moments: Omega is constant
-    and the body turns by |Omega| h about it, q <- cos(phi/2) q + sin(phi/2) B(e) q with
-    B(e) q the eq. 2.6 column for the unit rate e = Omega/|Omega|. Returns the unit q."""
-    rate = np.sqrt(wx * wx + wy * wy + wz * wz)
-    ch, sh = _cos_sin(0.5 * rate * h)
-    inverse_rate = 1.0 / rate
-    ex, ey, ez = wx * inverse_rate, wy * inverse_rate, wz * inverse_rate
-    bx = qw * ex - qz * ey + qy * ez
-    by = qz * ex + qw * ey - qx * ez
-    bz = -qy * ex + qx * ey + qw * ez
-    bw = -qx * ex - qy * ey - qz * ez
-    qx, qy, qz, qw = ch * qx + sh * bx, ch * qy + sh * by, ch * qz + sh * bz, ch * qw + sh * bw
-    scale = 1.0 / np.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
-    return qx * scale, qy * scale, qz * scale, qw * scale
+    and the body turns by phi = |Omega| h about it, q <- cos(phi/2) q + sin(phi/2) B(e) q
+    with B(e) q the eq. 2.6 column for the unit rate e = Omega/|Omega|. B is linear in e, so
+    sin(phi/2) B(e) q = (sin(phi/2)/|Omega|) B(Omega) q. Returns the unit q."""
+    ch, k = _cos_sinc_half(wx * wx + wy * wy + wz * wz, h)
+    bx = qw * wx - qz * wy + qy * wz
+    by = qz * wx + qw * wy - qx * wz
+    bz = -qy * wx + qx * wy + qw * wz
+    bw = -qx * wx - qy * wy - qz * wz
+    return _unit(ch * qx + k * bx, ch * qy + k * by, ch * qz + k * bz, ch * qw + k * bw)
+
+
+@njit(cache=True, inline="always")
+def _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h):
+    """Exact torque-free rotation over h of a body whose two moments other than axis's are
+    equal (module docstring): the sub-flow about the symmetry axis at rate
+    (1/I_s - 1/I_perp) Pi_s, then the rotation about Pi at |Pi| / I_perp. Returns (q, Omega)."""
+    j_s = inverse_inertia[axis]
+    other = 1 if axis == 0 else 0
+    j_perp = inverse_inertia[other]
+    rate = j_s - j_perp
+    qx, qy, qz, qw, px, py, pz = _substep(q[0], q[1], q[2], q[3], inertia[0] * w[0],
+                                          inertia[1] * w[1], inertia[2] * w[2], rate, rate,
+                                          rate, axis, h)
+    q = _spherical_rotation(qx, qy, qz, qw, px * j_perp, py * j_perp, pz * j_perp, h)
+    return q, (px * inverse_inertia[0], py * inverse_inertia[1], pz * inverse_inertia[2])
 
 
 @njit(cache=True)
@@ -113,24 +160,21 @@ def free_rotation(q, omega_body, inertia, h):
 # array arguments and a branch makes numba reference-count those arrays on every call, which
 # made the kick five times slower.
 @njit(cache=True, inline="always")
-def kick_values(h, v, w, q, f, t, inverse_mass, inverse_inertia, gravity):
+def kick_values(h, v, w, r, f, t, inverse_mass, inverse_inertia, gravity):
     """Half-kick of one particle: v += h (F/m + g); Omega += h (R(q) M) / I.
 
-    v (m/s), w = Omega (rad/s, particle frame), q, f = F (N) and t = M (N m) in the inertial
-    frame, inverse_inertia (1/(kg m^2), principal) and gravity (m/s^2) as tuples;
-    inverse_mass 1/kg; h s. R(q) of draft eq. 2.4. Returns (v, w)."""
+    v (m/s), w = Omega (rad/s, particle frame), r = rows of R(q) (draft eq. 2.4, row-major
+    9-tuple), f = F (N) and t = M (N m) in the inertial frame, inverse_inertia
+    (1/(kg m^2), principal) and gravity (m/s^2) as tuples; inverse_mass 1/kg; h s.
+    Returns (v, w)."""
     v = (v[0] + h * (f[0] * inverse_mass + gravity[0]),
          v[1] + h * (f[1] * inverse_mass + gravity[1]),
          v[2] + h * (f[2] * inverse_mass + gravity[2]))
     tx, ty, tz = t[0], t[1], t[2]
     if tx != 0.0 or ty != 0.0 or tz != 0.0:
-        e1, e2, e3, eta = q[0], q[1], q[2], q[3]
-        mx = ((1.0 - 2.0 * (e2 * e2 + e3 * e3)) * tx + 2.0 * (e1 * e2 + e3 * eta) * ty
-              + 2.0 * (e1 * e3 - e2 * eta) * tz)
-        my = (2.0 * (e2 * e1 - e3 * eta) * tx + (1.0 - 2.0 * (e3 * e3 + e1 * e1)) * ty
-              + 2.0 * (e2 * e3 + e1 * eta) * tz)
-        mz = (2.0 * (e3 * e1 + e2 * eta) * tx + 2.0 * (e3 * e2 - e1 * eta) * ty
-              + (1.0 - 2.0 * (e1 * e1 + e2 * e2)) * tz)
+        mx = r[0] * tx + r[1] * ty + r[2] * tz
+        my = r[3] * tx + r[4] * ty + r[5] * tz
+        mz = r[6] * tx + r[7] * ty + r[8] * tz
         w = (w[0] + h * mx * inverse_inertia[0], w[1] + h * my * inverse_inertia[1],
              w[2] + h * mz * inverse_inertia[2])
     return v, w
@@ -139,12 +183,15 @@ def kick_values(h, v, w, q, f, t, inverse_mass, inverse_inertia, gravity):
 @njit(cache=True, inline="always")
 def drift_values(h, x, v, q, w, inertia, inverse_inertia):
     """Drift of one particle over h s: x += h v; (q, Omega) advanced by the free-rotation
-    splitting (or exactly, for equal moments). Tuples in (SI); returns (x, q, w)."""
+    splitting (exactly, for three or two equal moments). Tuples in (SI); returns (x, q, w)."""
     x = (x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2])
     if w[0] != 0.0 or w[1] != 0.0 or w[2] != 0.0:
         ix, iy, iz = inertia[0], inertia[1], inertia[2]
         if ix == iy and iy == iz:
             q = _spherical_rotation(q[0], q[1], q[2], q[3], w[0], w[1], w[2], h)
+        elif iy == iz or ix == iz or ix == iy:
+            axis = 0 if iy == iz else (1 if ix == iz else 2)
+            q, w = _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h)
         else:
             jx, jy, jz = inverse_inertia[0], inverse_inertia[1], inverse_inertia[2]
             qx, qy, qz, qw, px, py, pz = _free_flow(q[0], q[1], q[2], q[3], ix * w[0],
@@ -162,8 +209,8 @@ def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, grav
     for n in range(velocity.shape[0]):
         v, w = kick_values(h, (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
                            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
-                           (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
-                            quaternion[n, 3]),
+                           rotation_rows((quaternion[n, 0], quaternion[n, 1],
+                                          quaternion[n, 2], quaternion[n, 3])),
                            (force[n, 0], force[n, 1], force[n, 2]),
                            (torque[n, 0], torque[n, 1], torque[n, 2]), 1.0 / mass[n],
                            (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]), g)

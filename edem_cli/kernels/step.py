@@ -137,10 +137,12 @@ def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_
                 t = (total_torque[n, 0], total_torque[n, 1], total_torque[n, 2])
                 im = inverse_mass[n]
                 j = (inverse_inertia[n, 0], inverse_inertia[n, 1], inverse_inertia[n, 2])
+                # R(q) of the current q: written by the drift that produced q.
+                r = stored_rows(rotation, n)
                 if close:
-                    v, w = kick_values(half, v, w, q, f, t, im, j, g)
+                    v, w = kick_values(half, v, w, r, f, t, im, j, g)
                 if open_:
-                    v, w = kick_values(half, v, w, q, f, t, im, j, g)
+                    v, w = kick_values(half, v, w, r, f, t, im, j, g)
                     x, q, w = drift_values(dt, x, v, q, w, (inertia[n, 0], inertia[n, 1],
                                                             inertia[n, 2]), j)
                     r, w_in = frame_values(q, w)

@@ -179,7 +179,8 @@ def rodrigues(v, axis, angle):
 def test_torque_free_symmetric_top_precession(semi_axes):
     """a = b != c: Omega_3 is constant and (Omega_1, Omega_2) turns about the body symmetry
     axis at lambda = (I3 - I1)/I1 Omega_3; in the inertial frame the symmetry axis cones
-    about L at |L|/I1."""
+    about L at |L|/I1. The drift is exact for two equal moments, so only round-off (about
+    1e-16 per step over 7e4 steps) remains; the five-stage splitting left 1e-5."""
     _, inertia = body(semi_axes)
     i1, i3 = inertia[0, 0], inertia[0, 2]
     assert inertia[0, 0] == pytest.approx(inertia[0, 1], rel=1e-15) and abs(i3 - i1) > 0.3 * i1
@@ -208,9 +209,28 @@ def test_torque_free_symmetric_top_precession(semi_axes):
     err_axis = np.max(np.linalg.norm(sym - sym_expected, axis=1))
     print(f"\n[symmetric top {semi_axes}] body precession rel. error {err_body:.2e}, "
           f"Omega_3 rel. error {err_spin:.2e}, inertial axis error {err_axis:.2e}")
-    assert err_body < 2e-5
-    assert err_spin < 1e-6
-    assert err_axis < 2e-6
+    assert err_body < 1e-10
+    assert err_spin < 1e-13
+    assert err_axis < 1e-10
+
+
+@pytest.mark.parametrize("semi_axes", [[1e-3, 5e-4, 5e-4], [1e-3, 3e-3, 1e-3],
+                                       [2e-3, 2e-3, 1e-3]])
+def test_spheroid_drift_is_exact_at_a_coarse_step(semi_axes):
+    """Two equal moments about any body axis: ten steps of |Omega| h = 0.3 land on the
+    high-accuracy solution of Euler's equations, which a second-order splitting misses by
+    about (|Omega| h)^2 = 0.1."""
+    _, inertia = body(semi_axes)
+    omega0 = np.array([4.0, -7.0, 5.0])
+    q0 = unit([0.3, -0.1, 0.5, 0.8])
+    steps = 10
+    h = 0.3 / np.linalg.norm(omega0)
+    q, om = run_drift(q0, omega0, inertia[0], h, steps)
+    q_ref, om_ref = reference_solution(q0, omega0, inertia[0], steps * h)
+    print(f"\n[spheroid {semi_axes}] orientation error {orientation_error(q, q_ref):.1e}, "
+          f"Omega error {np.abs(om - om_ref).max() / np.abs(om_ref).max():.1e}")
+    assert orientation_error(q, q_ref) < 1e-11
+    np.testing.assert_allclose(om, om_ref, rtol=0, atol=1e-11 * np.abs(om_ref).max())
 
 
 # ---------------------------------------------------------------------------------------------
