@@ -14,7 +14,7 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
-                                             mean_curvature, pair_contact_rows)
+                                             mean_curvature, pair_contact_inverse)
 from edem_cli.kernels.hertz import contact_force
 
 CHUNKS = 64
@@ -55,7 +55,8 @@ def _wrap(d, length, inverse_length):
 
 @njit(cache=True, error_model="numpy")
 def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_in,
-                        semi_axes, bounding, is_sphere, inverse_smallest, mass, material,
+                        semi_axes, inverse_semi_axes, bounding, is_sphere, inverse_smallest,
+                        mass, material,
                         e_star, g_star, tangential_damping, box_length, periodic, alpha, mu, dt,
                         model, tau1, tau2, history, force, torque_i, torque_j, overlap,
                         status, chunk):
@@ -63,7 +64,8 @@ def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_
     (P, 2).
 
     In: positions (N, 3) m, rotation rows (N, 9), velocities (N, 3) m/s, inertial angular
-    velocities (N, 3) rad/s, semi-axes (N, 3) m, bounding radii (N,) m, is_sphere (N,),
+    velocities (N, 3) rad/s, semi-axes and their inverses (N, 3) m and 1/m, bounding radii
+    (N,) m, is_sphere (N,),
     1 / smallest semi-axis (N,) 1/m, masses (N,) kg, material indices (N,), E* and G*
     tables (M, M) Pa (stiffness scale applied), sqrt(4 G*/E*) (M, M), box (3,) and
     periodic (3,) for the minimum image, alpha, mu, dt s, friction model.
@@ -114,8 +116,11 @@ def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_
                     sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
                     if _support(ri, si, e) + _support(rj, sj, e) > dist:
                         # Centre-line projections overlap: the exact test (ellipsoid_pair).
-                        state, delta, n, mid, h1, h2, t1, t2 = pair_contact_rows(
-                            ri, si, rj, sj, (d0, d1, d2), tau1[p], tau2[p])
+                        state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
+                            ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],
+                                     inverse_semi_axes[i, 2]),
+                            rj, sj, (inverse_semi_axes[j, 0], inverse_semi_axes[j, 1],
+                                     inverse_semi_axes[j, 2]), (d0, d1, d2), tau1[p], tau2[p])
                         tau1[p] = t1
                         tau2[p] = t2
                         r_star = 1.0 / (h1 + h2)

@@ -67,6 +67,48 @@ def _scaled_quadric(r1, s1, r2, i2, d):
 
 
 @njit(cache=True, inline="always")
+def symmetry_axis(s):
+    """Index of the odd semi-axis of a spheroid (two equal semi-axes in s), 0 for a sphere,
+    -1 for a triaxial ellipsoid."""
+    if s[1] == s[2]:
+        return 0
+    if s[0] == s[2]:
+        return 1
+    if s[0] == s[1]:
+        return 2
+    return -1
+
+
+@njit(cache=True, inline="always")
+def _scaled_quadric_spheroid(r1, s1, r2, i2, axis2, d, rd):
+    """_scaled_quadric for a spheroid 2 with symmetry axis index axis2; rd = R1 d.
+
+    In the inertial frame ellipsoid 2 is (x - c2)^T Q2 (x - c2) = 1 with
+    Q2 = beta I + kappa e e^T, e = R2^T e_axis2 (its symmetry axis, a row of R2),
+    beta = 1/b^2 (b the equal semi-axes), kappa = 1/a^2 - beta (a the odd one). With
+    x = c1 + R1^T S1 y and v = S1 R1 e:
+        A = beta S1^2 + kappa v v^T,  u = -(beta S1 R1 d + kappa (e.d) v),
+        w = beta |d|^2 + kappa (e.d)^2 - 1,
+    about a third of the general build's arithmetic."""
+    k = 3 * axis2
+    e0, e1, e2 = r2[k], r2[k + 1], r2[k + 2]
+    perpendicular = i2[1] if axis2 == 0 else i2[0]
+    beta = perpendicular * perpendicular
+    kappa = i2[axis2] * i2[axis2] - beta
+    v0 = s1[0] * (r1[0] * e0 + r1[1] * e1 + r1[2] * e2)
+    v1 = s1[1] * (r1[3] * e0 + r1[4] * e1 + r1[5] * e2)
+    v2 = s1[2] * (r1[6] * e0 + r1[7] * e1 + r1[8] * e2)
+    ed = e0 * d[0] + e1 * d[1] + e2 * d[2]
+    kv0, kv1, kv2 = kappa * v0, kappa * v1, kappa * v2
+    a = (beta * s1[0] * s1[0] + kv0 * v0, kv0 * v1, kv0 * v2,
+         beta * s1[1] * s1[1] + kv1 * v1, kv1 * v2, beta * s1[2] * s1[2] + kv2 * v2)
+    u = (-(beta * s1[0] * rd[0] + ed * kv0), -(beta * s1[1] * rd[1] + ed * kv1),
+         -(beta * s1[2] * rd[2] + ed * kv2))
+    w = beta * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + kappa * ed * ed - 1.0
+    return a, u, w
+
+
+@njit(cache=True, inline="always")
 def _shifted_inverse(a, tau):
     """(A + tau I)^-1 of a symmetric positive definite 3x3 (6-tuples) by cofactors."""
     a11, a12, a13 = a[0] + tau, a[1], a[2]
@@ -90,6 +132,52 @@ def _sym_apply(m, v):
 
 
 @njit(cache=True, inline="always")
+def _halley_terms(a, u, tau):
+    """The arithmetic of one Halley iteration at tau (see level_surface_root), without
+    branches, so that two solves can overlap: y = -(A + tau I)^-1 u, g = |y|^2 - 1,
+    z = (A + tau I)^-1 y, v = (A + tau I)^-1 z and Halley's step (Newton's where Halley's
+    denominator is not positive)."""
+    inv = _shifted_inverse(a, tau)
+    x = _sym_apply(inv, u)
+    y = (-x[0], -x[1], -x[2])
+    g = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] - 1.0
+    z = _sym_apply(inv, y)
+    v = _sym_apply(inv, z)
+    slope = -2.0 * (y[0] * z[0] + y[1] * z[1] + y[2] * z[2])
+    bend = 6.0 * (z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
+    denominator = 2.0 * slope * slope - g * bend
+    step = -2.0 * g * slope / denominator if denominator > 0.0 else -g / slope
+    return y, g, z, v, step
+
+
+@njit(cache=True, inline="always")
+def _halley_update(terms, u, w, tau, lo, hi, certify):
+    """The decisions of one bracketed Halley iteration from tau with the bracket (lo, hi),
+    given _halley_terms at tau. Returns (tau, y, lo, hi, finished, separated): finished when
+    g = 0 or the step fell below 1e-5 tau (tau and y are then final); separated (and
+    finished) when `certify` and h(tau) = w - tau + u.y > 0. Unfinished, tau is the next
+    iterate and y that of the old one."""
+    y, g, z, v, step = terms
+    if certify and w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2] > 0.0:
+        return tau, y, lo, hi, True, True
+    if g == 0.0:
+        return tau, y, lo, hi, True, False
+    if g > 0.0:
+        lo = tau
+    else:
+        hi = tau
+    new = tau + step
+    if lo < new < hi and abs(step) <= 1e-5 * tau:
+        s2 = step * step
+        y = (y[0] - step * z[0] + s2 * v[0], y[1] - step * z[1] + s2 * v[1],
+             y[2] - step * z[2] + s2 * v[2])
+        return new, y, lo, hi, True, False
+    if not (lo < new < hi):
+        new = 0.5 * (lo + hi) if hi < np.inf else 2.0 * tau + 1.0
+    return new, y, lo, hi, False, False
+
+
+@njit(cache=True, inline="always")
 def level_surface_root(a, u, w, tau_guess, certify):
     """Unique positive root tau* of g(tau) = |(A + tau I)^-1 u|^2 - 1 by bracketed Halley
     iteration (g is convex and decreasing; the caller has checked g(0) > 0). Returns (tau*,
@@ -110,39 +198,11 @@ def level_surface_root(a, u, w, tau_guess, certify):
     y = (0.0, 0.0, 0.0)
     separated = False
     for iteration in range(MAX_NEWTON):
-        inv = _shifted_inverse(a, tau)
-        x = _sym_apply(inv, u)
-        y = (-x[0], -x[1], -x[2])
-        if (certify and iteration == 0 and tau_guess > 0.0
-                and w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2] > 0.0):
-            separated = True
+        tau, y, lo, hi, finished, separated = _halley_update(
+            _halley_terms(a, u, tau), u, w, tau, lo, hi,
+            certify and iteration == 0 and tau_guess > 0.0)
+        if finished:
             break
-        g = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] - 1.0
-        if g == 0.0:
-            break
-        if g > 0.0:
-            lo = tau
-        else:
-            hi = tau
-        z = _sym_apply(inv, y)
-        slope = -2.0 * (y[0] * z[0] + y[1] * z[1] + y[2] * z[2])
-        bend = 6.0 * (z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
-        denominator = 2.0 * slope * slope - g * bend
-        if denominator > 0.0:
-            step = -2.0 * g * slope / denominator
-        else:
-            step = -g / slope
-        new = tau + step
-        if lo < new < hi and abs(step) <= 1e-5 * tau:
-            v = _sym_apply(inv, z)
-            s2 = step * step
-            y = (y[0] - step * z[0] + s2 * v[0], y[1] - step * z[1] + s2 * v[1],
-                 y[2] - step * z[2] + s2 * v[2])
-            tau = new
-            break
-        if not (lo < new < hi):
-            new = 0.5 * (lo + hi) if hi < np.inf else 2.0 * tau + 1.0
-        tau = new
     return tau, y, separated
 
 
@@ -160,40 +220,43 @@ def mean_curvature(p, s):
 
 
 @njit(cache=True, inline="always")
-def _deepest_point(r1, s1, i1, r2, i2, d, tau_guess, certify):
-    """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
-    the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point,
-    whether centre 2 lies outside 1, and whether a warm start certified separation (see
-    level_surface_root; the geometry is then zero). i1, i2: inverse semi-axes."""
-    # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
-    c0 = (r1[0] * d[0] + r1[1] * d[1] + r1[2] * d[2]) * i1[0]
-    c1 = (r1[3] * d[0] + r1[4] * d[1] + r1[5] * d[2]) * i1[1]
-    c2 = (r1[6] * d[0] + r1[7] * d[1] + r1[8] * d[2]) * i1[2]
-    outside = c0 * c0 + c1 * c1 + c2 * c2 > 1.0
-    a, u, w = _scaled_quadric(r1, s1, r2, i2, d)
-    separated = False
-    if outside:
-        tau, y, separated = level_surface_root(a, u, w, tau_guess, certify)
-    else:
-        tau, y = 0.0, (-c0, -c1, -c2)
-    offset = (0.0, 0.0, 0.0)
-    n = (0.0, 0.0, 0.0)
-    curvature = 0.0
-    p2_value = 1.0
-    if not separated:
-        p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
-        p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
-        g = (y[0] * i1[0], y[1] * i1[1], y[2] * i1[2])
-        offset = (r1[0] * p[0] + r1[3] * p[1] + r1[6] * p[2],
-                  r1[1] * p[0] + r1[4] * p[1] + r1[7] * p[2],
-                  r1[2] * p[0] + r1[5] * p[1] + r1[8] * p[2])
-        n = (r1[0] * g[0] + r1[3] * g[1] + r1[6] * g[2],
-             r1[1] * g[0] + r1[4] * g[1] + r1[7] * g[2],
-             r1[2] * g[0] + r1[5] * g[1] + r1[8] * g[2])
-        scale = 1.0 / np.sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2])
-        n = (n[0] * scale, n[1] * scale, n[2] * scale)
-        curvature = mean_curvature(p, s1)
-    return offset, n, curvature, tau, p2_value, outside, separated
+def _surface_geometry(r1, s1, i1, y, tau, u, w):
+    """At the point y of the scaled unit sphere of ellipsoid 1 (solution tau of
+    level_surface_root for the quadric (A, u, w) of 2): the inertial offset R1^T S1 y from c1,
+    the outward unit normal, the mean curvature, and P2 there (= h(tau)).
+
+    The gradient direction in the particle frame is g = y / s1 (componentwise), and with
+    p = s1 y, p / s1^2 = g, so mean_curvature's h is 1/|g|, the normal's own scale, and its
+    1 / (2 a^2 b^2 c^2) is (i1_0 i1_1 i1_2)^2 / 2: one square root and one division."""
+    p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
+    p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
+    g = (y[0] * i1[0], y[1] * i1[1], y[2] * i1[2])
+    offset = (r1[0] * p[0] + r1[3] * p[1] + r1[6] * p[2],
+              r1[1] * p[0] + r1[4] * p[1] + r1[7] * p[2],
+              r1[2] * p[0] + r1[5] * p[1] + r1[8] * p[2])
+    h = 1.0 / np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
+    n = ((r1[0] * g[0] + r1[3] * g[1] + r1[6] * g[2]) * h,
+         (r1[1] * g[0] + r1[4] * g[1] + r1[7] * g[2]) * h,
+         (r1[2] * g[0] + r1[5] * g[1] + r1[8] * g[2]) * h)
+    volume = i1[0] * i1[1] * i1[2]
+    curvature = h * h * h * (s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2] - p[0] * p[0]
+                             - p[1] * p[1] - p[2] * p[2]) * 0.5 * volume * volume
+    return offset, n, curvature, p2_value
+
+
+@njit(cache=True, inline="always")
+def _rotate(r, d):
+    """R d for rotation rows r (9-tuple)."""
+    return (r[0] * d[0] + r[1] * d[1] + r[2] * d[2], r[3] * d[0] + r[4] * d[1] + r[5] * d[2],
+            r[6] * d[0] + r[7] * d[1] + r[8] * d[2])
+
+
+@njit(cache=True, inline="always")
+def _quadric_in_frame_of(r1, s1, r2, i2, axis2, d, rd):
+    """(A, u, w) of ellipsoid 2 in the scaled frame of 1; rd = R1 d."""
+    if axis2 >= 0:
+        return _scaled_quadric_spheroid(r1, s1, r2, i2, axis2, d, rd)
+    return _scaled_quadric(r1, s1, r2, i2, d)
 
 
 @njit(cache=True)
@@ -201,10 +264,19 @@ def deepest_point(r1, s1, r2, s2, d, tau_guess):
     """Point of ellipsoid 1's surface deepest in ellipsoid 2 (inertial offset from c1),
     the outward unit normal of 1 there, 1's mean curvature there, tau*, P2 at the point
     and whether centre 2 lies outside 1. r1, r2: rows of R; s1, s2: semi-axes."""
+    s1 = (s1[0], s1[1], s1[2])
     i1 = (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2])
     i2 = (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2])
-    offset, n, curvature, tau, p2_value, outside, _ = _deepest_point(
-        r1, (s1[0], s1[1], s1[2]), i1, r2, i2, d, tau_guess, False)
+    rd = _rotate(r1, d)
+    # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
+    centre = (rd[0] * i1[0], rd[1] * i1[1], rd[2] * i1[2])
+    outside = centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2] > 1.0
+    a, u, w = _quadric_in_frame_of(r1, s1, r2, i2, symmetry_axis(s2), d, rd)
+    if outside:
+        tau, y, _ = level_surface_root(a, u, w, tau_guess, False)
+    else:
+        tau, y = 0.0, (-centre[0], -centre[1], -centre[2])
+    offset, n, curvature, p2_value = _surface_geometry(r1, s1, i1, y, tau, u, w)
     return offset, n, curvature, tau, p2_value, outside
 
 
@@ -223,27 +295,62 @@ def pair_contact(q1, s1, q2, s2, d, tau1_guess, tau2_guess):
 
 @njit(cache=True, error_model="numpy")
 def pair_contact_rows(r1, s1, r2, s2, d, tau1_guess, tau2_guess):
-    """pair_contact with the rotations R(q1), R(q2) given as row-major 9-tuples. A warm
-    start tau1_guess > 0 that certifies separation returns SEPARATED with tau1 unchanged."""
-    i1 = (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2])
-    i2 = (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2])
-    off1, n1, h1, tau1, p2_at_1, outside1, certified = _deepest_point(
-        r1, s1, i1, r2, i2, d, tau1_guess, True)
+    """pair_contact with the rotations R(q1), R(q2) given as row-major 9-tuples."""
+    return pair_contact_inverse(r1, s1, (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2]), r2, s2,
+                                (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2]), d, tau1_guess,
+                                tau2_guess)
+
+
+@njit(cache=True, error_model="numpy")
+def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
+    """pair_contact_rows with the inverse semi-axes i1, i2 (1/m) given too: six divisions
+    cost as much as a fifth of the rest. A warm start tau1_guess > 0 that certifies
+    separation returns SEPARATED with both taus unchanged.
+
+    The two level-surface solves (the point of 1 deepest in 2, tau1, and of 2 deepest in 1,
+    tau2) are independent, and each iteration is one long chain of dependent operations, so
+    they run in lock step: the processor overlaps the two chains. The second solve is
+    wasted only for a pair that the first finds separated without a certificate."""
     zero3 = (0.0, 0.0, 0.0)
-    status, delta, mid, h2, tau2 = SEPARATED, 0.0, zero3, 0.0, tau2_guess
-    if not outside1:
-        status = PATHOLOGICAL
-    elif not certified and p2_at_1 < 0.0:
-        neg = (-d[0], -d[1], -d[2])
-        off2, n2, h2, tau2, p1_at_2, outside2, _ = _deepest_point(r2, s2, i2, r1, i1, neg,
-                                                                 tau2_guess, False)
-        if not outside2:
-            status = PATHOLOGICAL
+    neg = (-d[0], -d[1], -d[2])
+    rd1, rd2 = _rotate(r1, d), _rotate(r2, neg)
+    # Each centre in the scaled frame of the other body: inside it is pathological.
+    c1 = (rd1[0] * i1[0], rd1[1] * i1[1], rd1[2] * i1[2])
+    c2 = (rd2[0] * i2[0], rd2[1] * i2[1], rd2[2] * i2[2])
+    if (c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2] <= 1.0
+            or c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2] <= 1.0):
+        return PATHOLOGICAL, 0.0, zero3, zero3, 0.0, 0.0, tau1_guess, tau2_guess
+    a1, u1, w1 = _quadric_in_frame_of(r1, s1, r2, i2, symmetry_axis(s2), d, rd1)
+    a2, u2, w2 = _quadric_in_frame_of(r2, s2, r1, i1, symmetry_axis(s1), neg, rd2)
+    tau_1 = tau1_guess if tau1_guess > 0.0 else 1.0
+    tau_2 = tau2_guess if tau2_guess > 0.0 else 1.0
+    lo1, hi1, lo2, hi2 = 0.0, np.inf, 0.0, np.inf
+    y1 = y2 = zero3
+    done1 = done2 = separated = False
+    for iteration in range(MAX_NEWTON):
+        certify = iteration == 0 and tau1_guess > 0.0
+        if not (done1 or done2):
+            terms1, terms2 = _halley_terms(a1, u1, tau_1), _halley_terms(a2, u2, tau_2)
+            tau_1, y1, lo1, hi1, done1, separated = _halley_update(terms1, u1, w1, tau_1, lo1,
+                                                                   hi1, certify)
+            if separated:
+                return SEPARATED, 0.0, zero3, zero3, 0.0, 0.0, tau1_guess, tau2_guess
+            tau_2, y2, lo2, hi2, done2, _ = _halley_update(terms2, u2, w2, tau_2, lo2, hi2,
+                                                           False)
+        elif not done1:
+            tau_1, y1, lo1, hi1, done1, _ = _halley_update(_halley_terms(a1, u1, tau_1), u1,
+                                                           w1, tau_1, lo1, hi1, False)
+        elif not done2:
+            tau_2, y2, lo2, hi2, done2, _ = _halley_update(_halley_terms(a2, u2, tau_2), u2,
+                                                           w2, tau_2, lo2, hi2, False)
         else:
-            # x_C,2 - c1 = d + off2
-            e = (d[0] + off2[0] - off1[0], d[1] + off2[1] - off1[1],
-                 d[2] + off2[2] - off1[2])
-            delta = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
-            mid = (off1[0] + 0.5 * e[0], off1[1] + 0.5 * e[1], off1[2] + 0.5 * e[2])
-            status = OVERLAPPING
-    return status, delta, n1, mid, h1, h2, tau1, tau2
+            break
+    off1, n1, h1, p2_at_1 = _surface_geometry(r1, s1, i1, y1, tau_1, u1, w1)
+    off2, _, h2, _ = _surface_geometry(r2, s2, i2, y2, tau_2, u2, w2)
+    if p2_at_1 >= 0.0:
+        return SEPARATED, 0.0, n1, zero3, h1, 0.0, tau_1, tau_2
+    # x_C,2 - c1 = d + off2
+    e = (d[0] + off2[0] - off1[0], d[1] + off2[1] - off1[1], d[2] + off2[2] - off1[2])
+    delta = np.sqrt(e[0] * e[0] + e[1] * e[1] + e[2] * e[2])
+    mid = (off1[0] + 0.5 * e[0], off1[1] + 0.5 * e[1], off1[2] + 0.5 * e[2])
+    return OVERLAPPING, delta, n1, mid, h1, h2, tau_1, tau_2

@@ -48,6 +48,7 @@ class ContactStage:
         self.is_sphere = state.semi_axes.min(axis=1) == self.bounding
         self.smallest = state.semi_axes.min(axis=1)
         self.inverse_smallest = 1.0 / self.smallest
+        self.inverse_semi_axes = 1.0 / state.semi_axes
         self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
@@ -79,8 +80,9 @@ class ContactStage:
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
         pair_forces(pairs, state.position, rotation, state.velocity, omega_inertial,
-                    state.semi_axes, self.bounding, self.is_sphere, self.inverse_smallest,
-                    state.mass, state.material, sim.e_star, sim.g_star, self.tangential_damping,
+                    state.semi_axes, self.inverse_semi_axes, self.bounding, self.is_sphere,
+                    self.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
+                    self.tangential_damping,
                     self.box, sim.periodic, sim.damping, sim.friction, sim.dt,
                     sim.friction_model, contacts.tau1, contacts.tau2,
                     contacts.history, self.force, self.torque_i, self.torque_j, self.overlap,

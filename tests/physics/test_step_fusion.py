@@ -68,7 +68,8 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
             np.empty_like(contact.chunk)]
         tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
         kernel(contacts.pairs, state.position, particles.rotation, state.velocity,
-               particles.omega_inertial, state.semi_axes, contact.bounding, contact.is_sphere,
+               particles.omega_inertial, state.semi_axes, contact.inverse_semi_axes,
+               contact.bounding, contact.is_sphere,
                contact.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
                contact.tangential_damping, contact.box, sim.periodic, sim.damping, sim.friction,
                sim.dt, sim.friction_model, tau1, tau2, history, *out)

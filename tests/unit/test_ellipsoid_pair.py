@@ -5,7 +5,9 @@ import pytest
 from numba import njit
 
 from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
-                                             deepest_point, mean_curvature, pair_contact)
+                                             _scaled_quadric, _scaled_quadric_spheroid,
+                                             deepest_point, mean_curvature, pair_contact,
+                                             symmetry_axis)
 from edem_cli.kernels.overlap import contact_function
 from edem_cli.kernels.quaternion import rotation_matrix, rotation_rows
 
@@ -15,12 +17,24 @@ def _random_quaternion(rng):
     return q / np.linalg.norm(q)
 
 
-def _random_pair(rng, reach, near_touching=None):
+def _spheroid(rng, s):
+    """s with one semi-axis made equal to another (a random pair): a spheroid whose
+    symmetry axis is any of the three."""
+    s = s.copy()
+    copy_from, copy_to = rng.permutation(3)[:2]
+    s[copy_to] = s[copy_from]
+    return s
+
+
+def _random_pair(rng, reach, near_touching=None, spheroids=False):
     """Random semi-axes in [0.3, 1.5], orientations and a centre offset d along a random
     direction at a fraction `reach` (lo, hi) of the sum of the largest semi-axes; with
     near_touching (lo, hi), d is then moved to touching (Perram-Wertheim contact function)
-    and off it by a random relative amount in that range, inwards or outwards."""
+    and off it by a random relative amount in that range, inwards or outwards. With
+    `spheroids`, both bodies are spheroids (the narrow phase's cheaper quadric)."""
     s1, s2 = rng.uniform(0.3, 1.5, 3), rng.uniform(0.3, 1.5, 3)
+    if spheroids:
+        s1, s2 = _spheroid(rng, s1), _spheroid(rng, s2)
     q1, q2 = _random_quaternion(rng), _random_quaternion(rng)
     direction = rng.normal(size=3)
     direction /= np.linalg.norm(direction)
@@ -118,6 +132,8 @@ def test_contact_points_match_brute_force_minimisation():
     checked = 0
     while checked < 40:
         s1, s2 = rng.uniform(0.4, 2.0, 3), rng.uniform(0.4, 2.0, 3)
+        if checked % 2:
+            s1, s2 = _spheroid(rng, s1), _spheroid(rng, s2)
         q1, q2 = _random_quaternion(rng), _random_quaternion(rng)
         direction = rng.normal(size=3)
         direction /= np.linalg.norm(direction)
@@ -151,14 +167,15 @@ def _sampled_overlap(s1, r1, s2, r2, d, samples):
 
 
 def test_separation_test_agrees_with_dense_sampling_on_10000_pairs():
-    """Random pairs at random separations, a third of them moved to within 0.1-1% of
-    touching (scaled by the Perram-Wertheim contact function); the ground truth is the
+    """Random pairs at random separations, half of them spheroids, a third of them moved to
+    within 0.1-1% of touching (scaled by the Perram-Wertheim contact function); the ground truth is the
     densely sampled minimum of P2 over ellipsoid 1's surface (negative: overlap), or a centre
     inside the other body."""
     rng = np.random.default_rng(5)
     disagreements, near_touching = 0, 0
     for k in range(10000):
-        s1, q1, s2, q2, d = _random_pair(rng, (0.3, 1.0), (1e-3, 1e-2) if k % 3 == 0 else None)
+        s1, q1, s2, q2, d = _random_pair(rng, (0.3, 1.0), (1e-3, 1e-2) if k % 3 == 0 else None,
+                                         spheroids=k % 2 == 1)
         near_touching += k % 3 == 0
         status = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)[0]
         r1, r2 = rotation_matrix(q1), rotation_matrix(q2)
@@ -193,7 +210,8 @@ def test_warm_started_separation_certificate_agrees_with_cold_solves():
     rng = np.random.default_rng(17)
     certified = 0
     for k in range(3000):
-        s1, q1, s2, q2, d = _random_pair(rng, (0.5, 1.1), (1e-6, 1e-3) if k % 3 == 0 else None)
+        s1, q1, s2, q2, d = _random_pair(rng, (0.5, 1.1), (1e-6, 1e-3) if k % 3 == 0 else None,
+                                         spheroids=k % 2 == 1)
         earlier = d + rng.normal(size=3) * 0.02 * s1.max()
         _, _, _, _, _, _, tau1, tau2 = pair_contact(q1, s1, q2, s2, earlier, 0.0, 0.0)
         cold = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)
@@ -208,3 +226,38 @@ def test_warm_started_separation_certificate_agrees_with_cold_solves():
         elif cold[0] == SEPARATED and tau1 > 0.0 and warm[6] == tau1:
             certified += 1
     assert certified > 300  # the certificate is exercised, not only the full solve
+
+
+def test_scaled_quadric_of_a_spheroid_matches_the_matrix_form():
+    """Ellipsoid 2 in the scaled frame of 1, P2(y) = y^T A y + 2 u^T y + w, built as matrices:
+    with L = R1^T S1 and Q2 = R2^T S2^-2 R2, A = L^T Q2 L, u = -L^T Q2 d, w = d^T Q2 d - 1.
+    The spheroid form (rank-one Q2 - beta I) and the general one both reproduce it."""
+    rng = np.random.default_rng(23)
+    for _ in range(200):
+        s1, q1, s2, q2, d = _random_pair(rng, (0.3, 1.2), spheroids=True)
+        r1, r2 = rotation_matrix(q1), rotation_matrix(q2)
+        lift = r1.T @ np.diag(s1)
+        q2_matrix = r2.T @ np.diag(1.0 / s2**2) @ r2
+        a_ref = lift.T @ q2_matrix @ lift
+        u_ref = -lift.T @ q2_matrix @ d
+        w_ref = d @ q2_matrix @ d - 1.0
+        rows1, rows2 = rotation_rows(q1), rotation_rows(q2)
+        axis = symmetry_axis(tuple(s2))
+        assert axis >= 0
+        built = [_scaled_quadric_spheroid(rows1, tuple(s1), rows2, tuple(1.0 / s2), axis,
+                                          tuple(d), tuple(r1 @ d)),
+                 _scaled_quadric(rows1, tuple(s1), rows2, tuple(1.0 / s2), tuple(d))]
+        for a, u, w in built:
+            a_matrix = np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]])
+            scale = np.abs(a_ref).max()
+            np.testing.assert_allclose(a_matrix, a_ref, rtol=0, atol=1e-13 * scale)
+            np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-13 * np.abs(u_ref).max())
+            assert w == pytest.approx(w_ref, rel=1e-12, abs=1e-12)
+
+
+def test_symmetry_axis():
+    assert symmetry_axis((1.0, 0.5, 0.5)) == 0
+    assert symmetry_axis((0.5, 1.0, 0.5)) == 1
+    assert symmetry_axis((0.5, 0.5, 2.0)) == 2
+    assert symmetry_axis((0.5, 0.5, 0.5)) == 0
+    assert symmetry_axis((0.3, 0.5, 0.7)) == -1
