@@ -1,8 +1,10 @@
 """Per-pair contact kernels, the per-particle gather of pair forces, and wall contacts.
 
-Pairs are processed in parallel (each pair writes only its own slots); forces and torques are
-then summed per particle in the fixed order of the pair list (DESIGN.md rule 8), so the result
-does not depend on the thread count. Force on i is F, on j exactly -F, both applied at the
+Pairs are processed in parallel, in chunks of whole particles (the list is sorted by the first
+member i): each pair writes only its own slots, and each particle the sums over the pairs in
+which it is the first member. The particle pass adds the pairs in which it is the second,
+also in the fixed order of the pair list (DESIGN.md rule 8), so the result does not depend
+on the thread count. Force on i is F, on j exactly -F, both applied at the
 common contact point x_C: M_i = (x_C - x_i) x F, M_j = (x_C - x_j) x (-F) (PHYSICS.md sec. 3).
 Reductions (energy, worst overlap) are per fixed chunk of the list, summed in chunk order.
 Orientations come in as rotation rows, (N, 9) row-major R(q), computed once per step.
@@ -53,15 +55,28 @@ def _wrap(d, length, inverse_length):
     return d - length * np.floor(d * inverse_length + 0.5)
 
 
+@njit(cache=True, inline="always")
+def _particle_range(start_i, c):
+    """Particles n_lo..n_hi - 1 of chunk c: those whose pairs as first member begin in the
+    chunk's share c P / CHUNKS to (c + 1) P / CHUNKS of the P pairs, so that every chunk has
+    about as many pairs (with i < j, low indices hold more of them). The last chunk also
+    takes the particles without pairs at the end."""
+    count, pairs = start_i.shape[0] - 1, start_i[-1]
+    n_lo = np.searchsorted(start_i, c * pairs // CHUNKS)
+    n_hi = count if c == CHUNKS - 1 else np.searchsorted(start_i, (c + 1) * pairs // CHUNKS)
+    return n_lo, n_hi
+
+
 @njit(cache=True, error_model="numpy")
-def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_in,
+def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocity, omega_in,
                         semi_axes, inverse_semi_axes, bounding, is_sphere, inverse_smallest,
                         mass, material,
                         e_star, g_star, tangential_damping, box_length, periodic, alpha, mu, dt,
-                        model, tau1, tau2, history, force, torque_i, torque_j, overlap,
-                        status, chunk):
-    """Contact forces of the candidate pairs in chunks first..last-1 (of CHUNKS) of `pairs`
-    (P, 2).
+                        model, tau1, tau2, history, force, torque_j, overlap, status,
+                        particle_force, particle_torque, chunk):
+    """Contact forces of the candidate pairs (P, 2) in chunks first..last-1 (of CHUNKS): chunk
+    c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
+    which they are the first member (the list is sorted by i).
 
     In: positions (N, 3) m, rotation rows (N, 9), velocities (N, 3) m/s, inertial angular
     velocities (N, 3) rad/s, semi-axes and their inverses (N, 3) m and 1/m, bounding radii
@@ -70,93 +85,103 @@ def _pair_forces_chunks(first, last, pairs, position, rotation, velocity, omega_
     tables (M, M) Pa (stiffness scale applied), sqrt(4 G*/E*) (M, M), box (3,) and
     periodic (3,) for the minimum image, alpha, mu, dt s, friction model.
     In/out per pair: tau1, tau2 (warm starts), history (P, 3) m.
-    Out per pair: force on i (P, 3) N, torques on i and on j (P, 3) N m, overlap (P,) m,
-    status (P,) (OVERLAPPING, SEPARATED, PATHOLOGICAL).
+    Out per pair: force on i (P, 3) N, torque on j (P, 3) N m, overlap (P,) m, status (P,)
+    (OVERLAPPING, SEPARATED, PATHOLOGICAL). Out per particle: the sums, in list order, of the
+    forces and torques on it from the pairs in which it is the first member (N, 3): the
+    particle pass adds those in which it is the second.
     Out per chunk, chunk[c] = (elastic energy J, largest overlap / smaller minor semi-axis,
     lowest status)."""
-    count = pairs.shape[0]
     for c in range(first, last):
-        lo, hi = c * count // CHUNKS, (c + 1) * count // CHUNKS
+        n_lo, n_hi = _particle_range(start_i, c)
         inverse_box = (1.0 / box_length[0], 1.0 / box_length[1], 1.0 / box_length[2])
         energy_sum = 0.0
         worst = 0.0
         lowest = OVERLAPPING
-        for p in range(lo, hi):
-            i, j = pairs[p, 0], pairs[p, 1]
-            d0 = position[j, 0] - position[i, 0]
-            d1 = position[j, 1] - position[i, 1]
-            d2 = position[j, 2] - position[i, 2]
-            if periodic[0]:
-                d0 = _wrap(d0, box_length[0], inverse_box[0])
-            if periodic[1]:
-                d1 = _wrap(d1, box_length[1], inverse_box[1])
-            if periodic[2]:
-                d2 = _wrap(d2, box_length[2], inverse_box[2])
-            dist2 = d0 * d0 + d1 * d1 + d2 * d2
-            reach = bounding[i] + bounding[j]
-            state = SEPARATED
-            delta = 0.0
-            n = (0.0, 0.0, 0.0)
-            mid = (0.0, 0.0, 0.0)
-            r_star = 0.0
-            if dist2 < reach * reach and dist2 > 0.0:
-                dist = np.sqrt(dist2)
-                inv = 1.0 / dist
-                e = (d0 * inv, d1 * inv, d2 * inv)
-                if is_sphere[i] and is_sphere[j]:
-                    delta = reach - dist
-                    state = OVERLAPPING
-                    n = e
-                    along = bounding[i] - 0.5 * delta
-                    mid = (along * e[0], along * e[1], along * e[2])
-                    r_star = bounding[i] * bounding[j] / reach
-                else:
-                    ri, rj = stored_rows(rotation, i), stored_rows(rotation, j)
-                    si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
-                    sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
-                    if _support(ri, si, e) + _support(rj, sj, e) > dist:
-                        # Centre-line projections overlap: the exact test (ellipsoid_pair).
-                        state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
-                            ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],
-                                     inverse_semi_axes[i, 2]),
-                            rj, sj, (inverse_semi_axes[j, 0], inverse_semi_axes[j, 1],
-                                     inverse_semi_axes[j, 2]), (d0, d1, d2), tau1[p], tau2[p])
-                        tau1[p] = t1
-                        tau2[p] = t2
-                        r_star = 1.0 / (h1 + h2)
-            elif dist2 == 0.0:
-                state = PATHOLOGICAL
-            status[p] = state
-            overlap[p] = delta
-            lowest = min(lowest, state)
-            if state != OVERLAPPING:
+        for i in range(n_lo, n_hi):
+            # Sums over the pairs in which i is the first member, in list order.
+            force_0 = force_1 = force_2 = torque_0 = torque_1 = torque_2 = 0.0
+            for p in range(start_i[i], start_i[i + 1]):
+                j = pairs[p, 1]
+                d0 = position[j, 0] - position[i, 0]
+                d1 = position[j, 1] - position[i, 1]
+                d2 = position[j, 2] - position[i, 2]
+                if periodic[0]:
+                    d0 = _wrap(d0, box_length[0], inverse_box[0])
+                if periodic[1]:
+                    d1 = _wrap(d1, box_length[1], inverse_box[1])
+                if periodic[2]:
+                    d2 = _wrap(d2, box_length[2], inverse_box[2])
+                dist2 = d0 * d0 + d1 * d1 + d2 * d2
+                reach = bounding[i] + bounding[j]
+                state = SEPARATED
+                delta = 0.0
+                n = (0.0, 0.0, 0.0)
+                mid = (0.0, 0.0, 0.0)
+                r_star = 0.0
+                if dist2 < reach * reach and dist2 > 0.0:
+                    dist = np.sqrt(dist2)
+                    inv = 1.0 / dist
+                    e = (d0 * inv, d1 * inv, d2 * inv)
+                    if is_sphere[i] and is_sphere[j]:
+                        delta = reach - dist
+                        state = OVERLAPPING
+                        n = e
+                        along = bounding[i] - 0.5 * delta
+                        mid = (along * e[0], along * e[1], along * e[2])
+                        r_star = bounding[i] * bounding[j] / reach
+                    else:
+                        ri, rj = stored_rows(rotation, i), stored_rows(rotation, j)
+                        si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
+                        sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
+                        if _support(ri, si, e) + _support(rj, sj, e) > dist:
+                            # Centre-line projections overlap: the exact test (ellipsoid_pair).
+                            state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
+                                ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],
+                                         inverse_semi_axes[i, 2]),
+                                rj, sj, (inverse_semi_axes[j, 0], inverse_semi_axes[j, 1],
+                                         inverse_semi_axes[j, 2]), (d0, d1, d2), tau1[p], tau2[p])
+                            tau1[p] = t1
+                            tau2[p] = t2
+                            r_star = 1.0 / (h1 + h2)
+                elif dist2 == 0.0:
+                    state = PATHOLOGICAL
+                status[p] = state
+                overlap[p] = delta
+                lowest = min(lowest, state)
+                if state != OVERLAPPING:
+                    for k in range(3):
+                        history[p, k] = 0.0
+                        force[p, k] = 0.0
+                        torque_j[p, k] = 0.0
+                    continue
+                worst = max(worst, delta * max(inverse_smallest[i], inverse_smallest[j]))
+                arm_j = (mid[0] - d0, mid[1] - d1, mid[2] - d2)
+                ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)
+                cj = _cross((omega_in[j, 0], omega_in[j, 1], omega_in[j, 2]), arm_j)
+                v_rel = (velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
+                         velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
+                         velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2])
+                m_star = mass[i] * mass[j] / (mass[i] + mass[j])
+                mi, mj = material[i], material[j]
+                f, xi, u = contact_force(delta, n, v_rel,
+                                         (history[p, 0], history[p, 1], history[p, 2]), r_star,
+                                         e_star[mi, mj], g_star[mi, mj], tangential_damping[mi, mj],
+                                         m_star, alpha, mu, dt, model)
+                ti = _cross(mid, f)
+                tj = _cross(arm_j, f)
                 for k in range(3):
-                    history[p, k] = 0.0
-                    force[p, k] = 0.0
-                    torque_i[p, k] = 0.0
-                    torque_j[p, k] = 0.0
-                continue
-            worst = max(worst, delta * max(inverse_smallest[i], inverse_smallest[j]))
-            arm_j = (mid[0] - d0, mid[1] - d1, mid[2] - d2)
-            ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)
-            cj = _cross((omega_in[j, 0], omega_in[j, 1], omega_in[j, 2]), arm_j)
-            v_rel = (velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
-                     velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
-                     velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2])
-            m_star = mass[i] * mass[j] / (mass[i] + mass[j])
-            mi, mj = material[i], material[j]
-            f, xi, u = contact_force(delta, n, v_rel,
-                                     (history[p, 0], history[p, 1], history[p, 2]), r_star,
-                                     e_star[mi, mj], g_star[mi, mj], tangential_damping[mi, mj],
-                                     m_star, alpha, mu, dt, model)
-            ti = _cross(mid, f)
-            tj = _cross(arm_j, f)
-            for k in range(3):
-                force[p, k] = f[k]
-                history[p, k] = xi[k]
-                torque_i[p, k] = ti[k]
-                torque_j[p, k] = -tj[k]
-            energy_sum += u
+                    force[p, k] = f[k]
+                    history[p, k] = xi[k]
+                    torque_j[p, k] = -tj[k]
+                force_0, force_1, force_2 = force_0 + f[0], force_1 + f[1], force_2 + f[2]
+                torque_0, torque_1, torque_2 = torque_0 + ti[0], torque_1 + ti[1], torque_2 + ti[2]
+                energy_sum += u
+            particle_force[i, 0] = force_0
+            particle_force[i, 1] = force_1
+            particle_force[i, 2] = force_2
+            particle_torque[i, 0] = torque_0
+            particle_torque[i, 1] = torque_1
+            particle_torque[i, 2] = torque_2
         chunk[c, 0] = energy_sum
         chunk[c, 1] = worst
         chunk[c, 2] = lowest

@@ -52,8 +52,8 @@ def frames(quaternion, omega_body, rotation, omega_inertial):
 
 
 @njit(cache=True, error_model="numpy")
-def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_j, order_j,
-                 pair_force, pair_torque_i, pair_torque_j, wall_point, wall_normal,
+def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torque, start_j,
+                 order_j, pair_force, pair_torque_j, wall_point, wall_normal,
                  wall_material, e_star, g_star, tangential_damping, alpha, mu, model,
                  wall_history, position, quaternion, velocity, omega_body, semi_axes, smallest,
                  mass, inertia, inverse_mass, inverse_inertia, material, gravity,
@@ -61,10 +61,12 @@ def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_
                  total_torque, rotation, omega_inertial, reference, box_length, periodic,
                  results):
     """The pass over the particles of chunks first..last-1 (of CHUNKS). Arrays (N, ...) in SI
-    units as in kernels.contact_pairs and kernels.integrate; pair_* (P, 3): force on the first member and
-    torques on both, per pair; start_*/order_*: CSR of the pairs in which a particle is the
-    first / second member. rotation (N, 9), omega_inertial (N, 3) are read by the walls and
-    rewritten after a drift; reference (N, 3) m: positions at the last list build.
+    units as in kernels.contact_pairs and kernels.integrate; first_force, first_torque (N, 3):
+    the pair kernel's sums over the pairs in which a particle is the first member;
+    pair_force, pair_torque_j (P, 3): force on the first member and torque on the second, per
+    pair; start_j/order_j: CSR of the pairs in which a particle is the second member.
+    rotation (N, 9), omega_inertial (N, 3) are read by the walls and rewritten after a drift;
+    reference (N, 3) m: positions at the last list build.
     results[c] = (wall energy J, deepest wall penetration / smallest semi-axis, largest
     squared displacement m^2 since the build, non-finite particles)."""
     count = position.shape[0]
@@ -83,16 +85,10 @@ def _pass_chunks(first, last, gather, close, open_, dt, start_i, order_i, start_
             q = (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3])
             w = (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2])
             if gather:
-                # Pair forces in pair-list order: F as first member, -F as second.
-                f0 = f1 = f2 = t0 = t1 = t2 = 0.0
-                for k in range(start_i[n], start_i[n + 1]):
-                    p = order_i[k]
-                    f0 += pair_force[p, 0]
-                    f1 += pair_force[p, 1]
-                    f2 += pair_force[p, 2]
-                    t0 += pair_torque_i[p, 0]
-                    t1 += pair_torque_i[p, 1]
-                    t2 += pair_torque_i[p, 2]
+                # Pair forces in pair-list order: F as first member (summed by the pair
+                # kernel), -F as second.
+                f0, f1, f2 = first_force[n, 0], first_force[n, 1], first_force[n, 2]
+                t0, t1, t2 = first_torque[n, 0], first_torque[n, 1], first_torque[n, 2]
                 for k in range(start_j[n], start_j[n + 1]):
                     p = order_j[k]
                     f0 -= pair_force[p, 0]

@@ -53,13 +53,17 @@ class ContactStage:
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
+        self.particle_force = np.zeros((state.count, 3))
+        """Per particle, the sum of the pair forces on it as first member (N)."""
+        self.particle_torque = np.zeros((state.count, 3))
+        """Per particle, the sum of the pair torques on it as first member (N m)."""
         self._allocate(0)
 
     def _allocate(self, count: int) -> None:
         self.force = np.zeros((count, 3))
         """Force on the first member of each pair (N), from the last evaluation."""
-        self.torque_i = np.zeros((count, 3))
         self.torque_j = np.zeros((count, 3))
+        """Torque on the second member of each pair (N m)."""
         self.overlap = np.zeros(count)
         self.status = np.zeros(count, dtype=np.int64)
 
@@ -79,14 +83,15 @@ class ContactStage:
             self._allocate(len(pairs))
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
-        pair_forces(pairs, state.position, rotation, state.velocity, omega_inertial,
+        pair_forces(pairs, contacts.start_i, state.position, rotation, state.velocity,
+                    omega_inertial,
                     state.semi_axes, self.inverse_semi_axes, self.bounding, self.is_sphere,
                     self.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
                     self.tangential_damping,
                     self.box, sim.periodic, sim.damping, sim.friction, sim.dt,
                     sim.friction_model, contacts.tau1, contacts.tau2,
-                    contacts.history, self.force, self.torque_i, self.torque_j, self.overlap,
-                    self.status, self.chunk)
+                    contacts.history, self.force, self.torque_j, self.overlap, self.status,
+                    self.particle_force, self.particle_torque, self.chunk)
         if len(pairs) and (self.chunk[:, 2].min() < 0
                            or self.chunk[:, 1].max() > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)

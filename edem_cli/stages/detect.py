@@ -30,7 +30,8 @@ class ContactList:
 
     pairs (P, 2) int64, i < j, sorted; tau1, tau2 (P,) warm starts; history (P, 3) m;
     wall_history (N, W, 3) m; reference (N, 3) m: positions at the last rebuild.
-    CSR views (start_i, order_i, start_j, order_j) list each particle's pairs in list order."""
+    CSR views (start_i; start_j, order_j) list each particle's pairs as first member (the
+    list is sorted by it) and as second member, in list order."""
 
     pairs: np.ndarray
     tau1: np.ndarray
@@ -55,7 +56,6 @@ class ContactList:
         """Build the CSR views of the pair list."""
         n = self.reference.shape[0]
         self.start_i = np.searchsorted(self.pairs[:, 0], np.arange(n + 1)).astype(np.int64)
-        self.order_i = np.arange(len(self.pairs), dtype=np.int64)
         self.order_j = np.argsort(self.pairs[:, 1], kind="stable").astype(np.int64)
         self.start_j = np.searchsorted(self.pairs[self.order_j, 1],
                                        np.arange(n + 1)).astype(np.int64)

@@ -48,8 +48,8 @@ class ParticlePass:
         half-kick of the next step and the drift), in that order per particle."""
         sim, pairs = self.sim, self.contact
         self.kernel(
-            gather, close, open_, sim.dt, contacts.start_i, contacts.order_i, contacts.start_j,
-            contacts.order_j, pairs.force, pairs.torque_i, pairs.torque_j, sim.wall_point,
+            gather, close, open_, sim.dt, pairs.particle_force, pairs.particle_torque,
+            contacts.start_j, contacts.order_j, pairs.force, pairs.torque_j, sim.wall_point,
             sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
             sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
             state.position, state.quaternion, state.velocity, state.omega_body,

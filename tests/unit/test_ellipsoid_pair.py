@@ -168,9 +168,9 @@ def _sampled_overlap(s1, r1, s2, r2, d, samples):
 
 def test_separation_test_agrees_with_dense_sampling_on_10000_pairs():
     """Random pairs at random separations, half of them spheroids, a third of them moved to
-    within 0.1-1% of touching (scaled by the Perram-Wertheim contact function); the ground truth is the
-    densely sampled minimum of P2 over ellipsoid 1's surface (negative: overlap), or a centre
-    inside the other body."""
+    within 0.1-1% of touching (scaled by the Perram-Wertheim contact function); the ground
+    truth is the densely sampled minimum of P2 over ellipsoid 1's surface (negative:
+    overlap), or a centre inside the other body."""
     rng = np.random.default_rng(5)
     disagreements, near_touching = 0, 0
     for k in range(10000):
