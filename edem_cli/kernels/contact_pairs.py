@@ -19,6 +19,8 @@ from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATE
                                              mean_curvature, pair_contact_inverse)
 from edem_cli.kernels.hertz import contact_force
 
+UNSET = 2
+"""Status of a pair slot not written since the list was built: every slot is written then."""
 CHUNKS = 64
 """Fixed partition of pair and particle loops: threads take whole chunks, and per-chunk
 results are combined in chunk order, so any thread count gives the same bits."""
@@ -85,8 +87,9 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
     tables (M, M) Pa (stiffness scale applied), sqrt(4 G*/E*) (M, M), box (3,) and
     periodic (3,) for the minimum image, alpha, mu, dt s, friction model.
     In/out per pair: tau1, tau2 (warm starts), history (P, 3) m.
-    Out per pair: force on i (P, 3) N, torque on j (P, 3) N m, overlap (P,) m, status (P,)
-    (OVERLAPPING, SEPARATED, PATHOLOGICAL). Out per particle: the sums, in list order, of the
+    In/out per pair: status (P,) int8, OVERLAPPING, SEPARATED or PATHOLOGICAL (UNSET after a
+    list build). Out per pair: force on i (P, 3) N, torque on j (P, 3) N m, overlap (P,) m;
+    zero unless OVERLAPPING (slots of a pair that was already apart are not rewritten). Out per particle: the sums, in list order, of the
     forces and torques on it from the pairs in which it is the first member (N, 3): the
     particle pass adds those in which it is the second.
     Out per chunk, chunk[c] = (elastic energy J, largest overlap / smaller minor semi-axis,
@@ -145,15 +148,20 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
                             r_star = 1.0 / (h1 + h2)
                 elif dist2 == 0.0:
                     state = PATHOLOGICAL
-                status[p] = state
-                overlap[p] = delta
                 lowest = min(lowest, state)
                 if state != OVERLAPPING:
-                    for k in range(3):
-                        history[p, k] = 0.0
-                        force[p, k] = 0.0
-                        torque_j[p, k] = 0.0
+                    # A pair that was not touching already has zero slots: most candidate
+                    # pairs are apart, and rewriting them would be most of the memory traffic.
+                    if status[p] == OVERLAPPING or status[p] == UNSET:
+                        overlap[p] = 0.0
+                        for k in range(3):
+                            history[p, k] = 0.0
+                            force[p, k] = 0.0
+                            torque_j[p, k] = 0.0
+                    status[p] = state
                     continue
+                status[p] = state
+                overlap[p] = delta
                 worst = max(worst, delta * max(inverse_smallest[i], inverse_smallest[j]))
                 arm_j = (mid[0] - d0, mid[1] - d1, mid[2] - d2)
                 ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)

@@ -53,6 +53,7 @@ class ContactStage:
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
+        self._pairs = None
         self.particle_force = np.zeros((state.count, 3))
         """Per particle, the sum of the pair forces on it as first member (N)."""
         self.particle_torque = np.zeros((state.count, 3))
@@ -65,7 +66,8 @@ class ContactStage:
         self.torque_j = np.zeros((count, 3))
         """Torque on the second member of each pair (N m)."""
         self.overlap = np.zeros(count)
-        self.status = np.zeros(count, dtype=np.int64)
+        self.status = np.full(count, kernels.UNSET, dtype=np.int8)
+        """Per pair, kernels.ellipsoid_pair's OVERLAPPING, SEPARATED or PATHOLOGICAL."""
 
     @property
     def largest_overlap(self) -> float:
@@ -81,6 +83,10 @@ class ContactStage:
         pairs = contacts.pairs
         if len(self.overlap) != len(pairs):
             self._allocate(len(pairs))
+        if pairs is not self._pairs:
+            # A new list: its slots hold nothing yet, and the kernel writes them all.
+            self.status.fill(kernels.UNSET)
+            self._pairs = pairs
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
         pair_forces(pairs, contacts.start_i, state.position, rotation, state.velocity,
