@@ -89,9 +89,10 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
     In/out per pair: tau1, tau2 (warm starts), history (P, 3) m.
     In/out per pair: status (P,) int8, OVERLAPPING, SEPARATED or PATHOLOGICAL (UNSET after a
     list build). Out per pair: force on i (P, 3) N, torque on j (P, 3) N m, overlap (P,) m;
-    zero unless OVERLAPPING (slots of a pair that was already apart are not rewritten). Out per particle: the sums, in list order, of the
-    forces and torques on it from the pairs in which it is the first member (N, 3): the
-    particle pass adds those in which it is the second.
+    zero unless OVERLAPPING (slots of a pair that was already apart are not rewritten).
+    Out per particle: the sums, in list order, of the forces and torques on it from the pairs
+    in which it is the first member (N, 3): the particle pass adds those in which it is the
+    second.
     Out per chunk, chunk[c] = (elastic energy J, largest overlap / smaller minor semi-axis,
     lowest status)."""
     for c in range(first, last):

@@ -11,7 +11,9 @@ needs, per particle and with no coupling between particles,
 
 One pass does any run of these (flags gather, close, open), so that the close kick of one
 step and the open kick and drift of the next touch each particle once. The two kicks stay
-two separate updates, so a fused pass gives the same bits as separate ones.
+two separate updates, so a fused pass gives the same bits as separate ones. The gathered
+forces go to memory (force_contact, torque_contact, total_force, total_torque) only in a
+pass without open, the last of an advance; within it the kicks take them from the gather.
 """
 
 import numpy as np
@@ -65,7 +67,8 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
     units as in kernels.contact_pairs and kernels.integrate; first_force, first_torque (N, 3):
     the pair kernel's sums over the pairs in which a particle is the first member;
     pair_status (P,), pair_force, pair_torque_j (P, 3): status, force on the first member and
-    torque on the second, per pair; start_j/order_j: CSR of the pairs in which a particle is the second member.
+    torque on the second, per pair; start_j/order_j: CSR of the pairs in which a particle is
+    the second member.
     rotation (N, 9), omega_inertial (N, 3) are read by the walls and rewritten after a drift;
     reference (N, 3) m: positions at the last list build.
     results[c] = (wall energy J, deepest wall penetration / smallest semi-axis, largest
@@ -119,21 +122,23 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                         t0, t1, t2 = t0 + tw[0], t1 + tw[1], t2 + tw[2]
                         wall_energy += u
                         wall_depth = max(wall_depth, depth / smallest[n])
-                force_contact[n, 0] = f0
-                force_contact[n, 1] = f1
-                force_contact[n, 2] = f2
-                torque_contact[n, 0] = t0
-                torque_contact[n, 1] = t1
-                torque_contact[n, 2] = t2
-                total_force[n, 0] = f0 + force_electric[n, 0]
-                total_force[n, 1] = f1 + force_electric[n, 1]
-                total_force[n, 2] = f2 + force_electric[n, 2]
-                total_torque[n, 0] = t0 + torque_electric[n, 0]
-                total_torque[n, 1] = t1 + torque_electric[n, 1]
-                total_torque[n, 2] = t2 + torque_electric[n, 2]
-            if close or open_:
+                f = (f0 + force_electric[n, 0], f1 + force_electric[n, 1],
+                     f2 + force_electric[n, 2])
+                t = (t0 + torque_electric[n, 0], t1 + torque_electric[n, 1],
+                     t2 + torque_electric[n, 2])
+                if not open_:
+                    # The last pass of an advance: the forces are kept for the frames and
+                    # for the next advance's opening kick. Within an advance the kicks
+                    # take them straight from the gather.
+                    force_contact[n, 0], force_contact[n, 1], force_contact[n, 2] = f0, f1, f2
+                    torque_contact[n, 0], torque_contact[n, 1], torque_contact[n, 2] = t0, t1, t2
+                    for k in range(3):
+                        total_force[n, k] = f[k]
+                        total_torque[n, k] = t[k]
+            else:
                 f = (total_force[n, 0], total_force[n, 1], total_force[n, 2])
                 t = (total_torque[n, 0], total_torque[n, 1], total_torque[n, 2])
+            if close or open_:
                 im = inverse_mass[n]
                 j = (inverse_inertia[n, 0], inverse_inertia[n, 1], inverse_inertia[n, 2])
                 # R(q) of the current q: written by the drift that produced q.
