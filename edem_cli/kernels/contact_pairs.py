@@ -70,12 +70,13 @@ def _particle_range(start_i, c):
 
 
 @njit(cache=True, error_model="numpy")
-def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocity, omega_in,
+def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation, velocity,
+                        omega_in,
                         semi_axes, inverse_semi_axes, bounding, is_sphere, inverse_smallest,
                         mass, material,
                         e_star, g_star, tangential_damping, box_length, periodic, alpha, mu, dt,
-                        model, tau1, tau2, history, force, torque_j, overlap, status,
-                        particle_force, particle_torque, chunk):
+                        model, tau1, tau2, history, second_force, second_torque, overlap,
+                        status, particle_force, particle_torque, chunk):
     """Contact forces of the candidate pairs (P, 2) in chunks first..last-1 (of CHUNKS): chunk
     c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
     which they are the first member (the list is sorted by i).
@@ -88,8 +89,10 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
     periodic (3,) for the minimum image, alpha, mu, dt s, friction model.
     In/out per pair: tau1, tau2 (warm starts), history (P, 3) m.
     In/out per pair: status (P,) int8, OVERLAPPING, SEPARATED or PATHOLOGICAL (UNSET after a
-    list build). Out per pair: force on i (P, 3) N, torque on j (P, 3) N m, overlap (P,) m;
-    zero unless OVERLAPPING (slots of a pair that was already apart are not rewritten).
+    list build). Out per pair: force and torque on j (P, 3) N and N m at the pair's place
+    slot_j[p] in the second-member order (so that the particle pass reads them in sequence),
+    overlap (P,) m; zero unless OVERLAPPING (slots of a pair that was already apart are not
+    rewritten).
     Out per particle: the sums, in list order, of the forces and torques on it from the pairs
     in which it is the first member (N, 3): the particle pass adds those in which it is the
     second.
@@ -155,10 +158,11 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
                     # pairs are apart, and rewriting them would be most of the memory traffic.
                     if status[p] == OVERLAPPING or status[p] == UNSET:
                         overlap[p] = 0.0
+                        q = slot_j[p]
                         for k in range(3):
                             history[p, k] = 0.0
-                            force[p, k] = 0.0
-                            torque_j[p, k] = 0.0
+                            second_force[q, k] = 0.0
+                            second_torque[q, k] = 0.0
                     status[p] = state
                     continue
                 status[p] = state
@@ -178,10 +182,11 @@ def _pair_forces_chunks(first, last, pairs, start_i, position, rotation, velocit
                                          m_star, alpha, mu, dt, model)
                 ti = _cross(mid, f)
                 tj = _cross(arm_j, f)
+                q = slot_j[p]
                 for k in range(3):
-                    force[p, k] = f[k]
                     history[p, k] = xi[k]
-                    torque_j[p, k] = -tj[k]
+                    second_force[q, k] = -f[k]
+                    second_torque[q, k] = -tj[k]
                 force_0, force_1, force_2 = force_0 + f[0], force_1 + f[1], force_2 + f[2]
                 torque_0, torque_1, torque_2 = torque_0 + ti[0], torque_1 + ti[1], torque_2 + ti[2]
                 energy_sum += u

@@ -20,7 +20,6 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows, wall_contact
-from edem_cli.kernels.ellipsoid_pair import OVERLAPPING
 from edem_cli.kernels.integrate import drift_values, kick_values
 from edem_cli.kernels.quaternion import rotation_rows
 
@@ -56,7 +55,7 @@ def frames(quaternion, omega_body, rotation, omega_inertial):
 
 @njit(cache=True, error_model="numpy")
 def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torque, start_j,
-                 order_j, pair_status, pair_force, pair_torque_j, wall_point, wall_normal,
+                 second_force, second_torque, wall_point, wall_normal,
                  wall_material, e_star, g_star, tangential_damping, alpha, mu, model,
                  wall_history, position, quaternion, velocity, omega_body, semi_axes, smallest,
                  mass, inertia, inverse_mass, inverse_inertia, material, gravity,
@@ -66,9 +65,8 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
     """The pass over the particles of chunks first..last-1 (of CHUNKS). Arrays (N, ...) in SI
     units as in kernels.contact_pairs and kernels.integrate; first_force, first_torque (N, 3):
     the pair kernel's sums over the pairs in which a particle is the first member;
-    pair_status (P,), pair_force, pair_torque_j (P, 3): status, force on the first member and
-    torque on the second, per pair; start_j/order_j: CSR of the pairs in which a particle is
-    the second member.
+    second_force, second_torque (P, 3): force and torque on the second member of each pair,
+    in second-member order, which start_j (N + 1,) delimits per particle.
     rotation (N, 9), omega_inertial (N, 3) are read by the walls and rewritten after a drift;
     reference (N, 3) m: positions at the last list build.
     results[c] = (wall energy J, deepest wall penetration / smallest semi-axis, largest
@@ -89,20 +87,17 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
             q = (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3])
             w = (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2])
             if gather:
-                # Pair forces in pair-list order: F as first member (summed by the pair
-                # kernel), -F as second.
+                # Pair forces in pair-list order: as first member (summed by the pair
+                # kernel), then as second (stored in second-member order).
                 f0, f1, f2 = first_force[n, 0], first_force[n, 1], first_force[n, 2]
                 t0, t1, t2 = first_torque[n, 0], first_torque[n, 1], first_torque[n, 2]
                 for k in range(start_j[n], start_j[n + 1]):
-                    p = order_j[k]
-                    if pair_status[p] != OVERLAPPING:
-                        continue  # zero slots
-                    f0 -= pair_force[p, 0]
-                    f1 -= pair_force[p, 1]
-                    f2 -= pair_force[p, 2]
-                    t0 += pair_torque_j[p, 0]
-                    t1 += pair_torque_j[p, 1]
-                    t2 += pair_torque_j[p, 2]
+                    f0 += second_force[k, 0]
+                    f1 += second_force[k, 1]
+                    f2 += second_force[k, 2]
+                    t0 += second_torque[k, 0]
+                    t1 += second_torque[k, 1]
+                    t2 += second_torque[k, 2]
                 if wall_point.shape[0]:
                     r = stored_rows(rotation, n)
                     s = (semi_axes[n, 0], semi_axes[n, 1], semi_axes[n, 2])

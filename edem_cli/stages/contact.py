@@ -61,10 +61,11 @@ class ContactStage:
         self._allocate(0)
 
     def _allocate(self, count: int) -> None:
-        self.force = np.zeros((count, 3))
-        """Force on the first member of each pair (N), from the last evaluation."""
-        self.torque_j = np.zeros((count, 3))
-        """Torque on the second member of each pair (N m)."""
+        self.second_force = np.zeros((count, 3))
+        """Force on the second member of each pair (N), in second-member order
+        (ContactList.order_j), from the last evaluation."""
+        self.second_torque = np.zeros((count, 3))
+        """Torque on the second member of each pair (N m), in the same order."""
         self.overlap = np.zeros(count)
         self.status = np.full(count, kernels.UNSET, dtype=np.int8)
         """Per pair, kernels.ellipsoid_pair's OVERLAPPING, SEPARATED or PATHOLOGICAL."""
@@ -89,14 +90,16 @@ class ContactStage:
             self._pairs = pairs
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
-        pair_forces(pairs, contacts.start_i, state.position, rotation, state.velocity,
+        pair_forces(pairs, contacts.start_i, contacts.slot_j, state.position, rotation,
+                    state.velocity,
                     omega_inertial,
                     state.semi_axes, self.inverse_semi_axes, self.bounding, self.is_sphere,
                     self.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
                     self.tangential_damping,
                     self.box, sim.periodic, sim.damping, sim.friction, sim.dt,
                     sim.friction_model, contacts.tau1, contacts.tau2,
-                    contacts.history, self.force, self.torque_j, self.overlap, self.status,
+                    contacts.history, self.second_force, self.second_torque, self.overlap,
+                    self.status,
                     self.particle_force, self.particle_torque, self.chunk)
         if len(pairs) and (self.chunk[:, 2].min() < 0
                            or self.chunk[:, 1].max() > MAX_OVERLAP_FRACTION):

@@ -31,7 +31,8 @@ class ContactList:
     pairs (P, 2) int64, i < j, sorted; tau1, tau2 (P,) warm starts; history (P, 3) m;
     wall_history (N, W, 3) m; reference (N, 3) m: positions at the last rebuild.
     CSR views (start_i; start_j, order_j) list each particle's pairs as first member (the
-    list is sorted by it) and as second member, in list order."""
+    list is sorted by it) and as second member, in list order; slot_j[p] is pair p's place
+    in the second-member order."""
 
     pairs: np.ndarray
     tau1: np.ndarray
@@ -59,6 +60,8 @@ class ContactList:
         self.order_j = np.argsort(self.pairs[:, 1], kind="stable").astype(np.int64)
         self.start_j = np.searchsorted(self.pairs[self.order_j, 1],
                                        np.arange(n + 1)).astype(np.int64)
+        self.slot_j = np.empty(len(self.pairs), dtype=np.int64)
+        self.slot_j[self.order_j] = np.arange(len(self.pairs), dtype=np.int64)
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What a checkpoint must hold to continue bit for bit."""

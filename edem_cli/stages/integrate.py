@@ -49,9 +49,8 @@ class ParticlePass:
         sim, pairs = self.sim, self.contact
         self.kernel(
             gather, close, open_, sim.dt, pairs.particle_force, pairs.particle_torque,
-            contacts.start_j, contacts.order_j, pairs.status, pairs.force, pairs.torque_j,
-            sim.wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
-            pairs.tangential_damping,
+            contacts.start_j, pairs.second_force, pairs.second_torque, sim.wall_point,
+            sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
             sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
             state.position, state.quaternion, state.velocity, state.omega_body,
             state.semi_axes, pairs.smallest, state.mass, state.inertia, self.inverse_mass,

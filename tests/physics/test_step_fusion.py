@@ -64,11 +64,12 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
 
     def pairs(kernel):
         # The pair slots start from the stage's (slots of pairs already apart are kept).
-        out = [contact.force.copy(), contact.torque_j.copy(), contact.overlap.copy(),
+        out = [contact.second_force.copy(), contact.second_torque.copy(), contact.overlap.copy(),
                contact.status.copy(), np.empty_like(contact.particle_force),
                np.empty_like(contact.particle_torque), np.empty_like(contact.chunk)]
         tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
-        kernel(contacts.pairs, contacts.start_i, state.position, particles.rotation,
+        kernel(contacts.pairs, contacts.start_i, contacts.slot_j, state.position,
+               particles.rotation,
                state.velocity, particles.omega_inertial, state.semi_axes,
                contact.inverse_semi_axes, contact.bounding, contact.is_sphere,
                contact.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
@@ -89,8 +90,7 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
         frames = particles.rotation.copy(), particles.omega_inertial.copy()
         results = np.zeros_like(particles.results)
         kernel(True, True, True, sim.dt, contact.particle_force, contact.particle_torque,
-               contacts.start_j, contacts.order_j, contact.status, contact.force,
-               contact.torque_j,
+               contacts.start_j, contact.second_force, contact.second_torque,
                sim.wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
                contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
                wall_history, copies["position"], copies["quaternion"], copies["velocity"],
