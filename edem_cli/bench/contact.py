@@ -10,7 +10,9 @@ Cases (materials E = 1e7 Pa, nu = 0.25, e = 0.9, mu = 0.3, dt = 1e-6 s):
   (c) randomly oriented ellipsoids of the same shape in a dense colliding gas at volume
       fraction about 0.5, prepared (outside the timing) by compressing a dilute random gas.
 Each timing runs the real Stepper (detect -> contact -> electrostatics -> integrate) for
-`steps` steps; the median of `repeats` timings is reported with its spread. The machine is
+`steps` steps in one Stepper.advance, as `edem run` does between two frames (with the
+default output_every = 100, one advance of 100 steps); the median of `repeats` timings is
+reported with its spread. The machine is
 shared, so compare figures from one invocation. Where Debian's `liggghts` is installed, case
 (a) also runs in it and the ratio is printed.
 """
@@ -97,14 +99,13 @@ def _active_contacts(stepper: Stepper) -> int:
 
 
 def time_stepper(stepper: Stepper, steps: int, repeats: int) -> dict:
-    """Median wall time of `steps` steps over `repeats` runs, after a warm-up."""
-    for _ in range(10):
-        stepper.step()
+    """Median wall time of one advance of `steps` steps over `repeats` runs, after a
+    warm-up (the runner advances from frame to frame in the same way)."""
+    stepper.advance(10)
     times, contacts = [], []
     for _ in range(repeats):
         start = time.perf_counter()
-        for _ in range(steps):
-            stepper.step()
+        stepper.advance(steps)
         times.append(time.perf_counter() - start)
         contacts.append(_active_contacts(stepper))
     median = statistics.median(times)
