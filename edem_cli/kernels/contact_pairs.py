@@ -76,7 +76,7 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                         mass, material,
                         e_star, g_star, tangential_damping, box_length, periodic, alpha, mu, dt,
                         model, tau1, tau2, history, second_force, second_torque, overlap,
-                        status, particle_force, particle_torque, chunk):
+                        status, first_force, first_torque, chunk):
     """Contact forces of the candidate pairs (P, 2) in chunks first..last-1 (of CHUNKS): chunk
     c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
     which they are the first member (the list is sorted by i).
@@ -190,12 +190,12 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                 force_0, force_1, force_2 = force_0 + f[0], force_1 + f[1], force_2 + f[2]
                 torque_0, torque_1, torque_2 = torque_0 + ti[0], torque_1 + ti[1], torque_2 + ti[2]
                 energy_sum += u
-            particle_force[i, 0] = force_0
-            particle_force[i, 1] = force_1
-            particle_force[i, 2] = force_2
-            particle_torque[i, 0] = torque_0
-            particle_torque[i, 1] = torque_1
-            particle_torque[i, 2] = torque_2
+            first_force[i, 0] = force_0
+            first_force[i, 1] = force_1
+            first_force[i, 2] = force_2
+            first_torque[i, 0] = torque_0
+            first_torque[i, 1] = torque_1
+            first_torque[i, 2] = torque_2
         chunk[c, 0] = energy_sum
         chunk[c, 1] = worst
         chunk[c, 2] = lowest

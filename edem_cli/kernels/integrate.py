@@ -146,14 +146,13 @@ def _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h):
 
 @njit(cache=True)
 def free_rotation(q, omega_body, inertia, h):
-    """Advance one body's orientation and body rate through torque-free motion over h s.
-    Returns (q_new (4,), omega_new (3,))."""
-    ix, iy, iz = inertia[0], inertia[1], inertia[2]
-    jx, jy, jz = 1.0 / ix, 1.0 / iy, 1.0 / iz
-    qx, qy, qz, qw, px, py, pz = _free_flow(q[0], q[1], q[2], q[3], ix * omega_body[0],
-                                            iy * omega_body[1], iz * omega_body[2],
-                                            jx, jy, jz, h)
-    return np.array([qx, qy, qz, qw]), np.array([px * jx, py * jy, pz * jz])
+    """Advance one body's orientation and body rate through torque-free motion over h s, as
+    the drift does. Returns (q_new (4,), omega_new (3,))."""
+    _, q, w = drift_values(h, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (q[0], q[1], q[2], q[3]),
+                           (omega_body[0], omega_body[1], omega_body[2]),
+                           (inertia[0], inertia[1], inertia[2]),
+                           (1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]))
+    return np.array([q[0], q[1], q[2], q[3]]), np.array([w[0], w[1], w[2]])
 
 
 # The per-particle updates take and return tuples, never arrays: an inline function with

@@ -54,9 +54,9 @@ class ContactStage:
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
         self._pairs = None
-        self.particle_force = np.zeros((state.count, 3))
+        self.first_force = np.zeros((state.count, 3))
         """Per particle, the sum of the pair forces on it as first member (N)."""
-        self.particle_torque = np.zeros((state.count, 3))
+        self.first_torque = np.zeros((state.count, 3))
         """Per particle, the sum of the pair torques on it as first member (N m)."""
         self._allocate(0)
 
@@ -91,16 +91,13 @@ class ContactStage:
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
         pair_forces(pairs, contacts.start_i, contacts.slot_j, state.position, rotation,
-                    state.velocity,
-                    omega_inertial,
-                    state.semi_axes, self.inverse_semi_axes, self.bounding, self.is_sphere,
-                    self.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
-                    self.tangential_damping,
-                    self.box, sim.periodic, sim.damping, sim.friction, sim.dt,
-                    sim.friction_model, contacts.tau1, contacts.tau2,
-                    contacts.history, self.second_force, self.second_torque, self.overlap,
-                    self.status,
-                    self.particle_force, self.particle_torque, self.chunk)
+                    state.velocity, omega_inertial, state.semi_axes, self.inverse_semi_axes,
+                    self.bounding, self.is_sphere, self.inverse_smallest, state.mass,
+                    state.material, sim.e_star, sim.g_star, self.tangential_damping, self.box,
+                    sim.periodic, sim.damping, sim.friction, sim.dt, sim.friction_model,
+                    contacts.tau1, contacts.tau2, contacts.history, self.second_force,
+                    self.second_torque, self.overlap, self.status, self.first_force,
+                    self.first_torque, self.chunk)
         if len(pairs) and (self.chunk[:, 2].min() < 0
                            or self.chunk[:, 1].max() > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)

@@ -48,7 +48,7 @@ class ParticlePass:
         half-kick of the next step and the drift), in that order per particle."""
         sim, pairs = self.sim, self.contact
         self.kernel(
-            gather, close, open_, sim.dt, pairs.particle_force, pairs.particle_torque,
+            gather, close, open_, sim.dt, pairs.first_force, pairs.first_torque,
             contacts.start_j, pairs.second_force, pairs.second_torque, sim.wall_point,
             sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
             sim.damping, sim.friction, sim.friction_model, contacts.wall_history,

@@ -65,8 +65,8 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
     def pairs(kernel):
         # The pair slots start from the stage's (slots of pairs already apart are kept).
         out = [contact.second_force.copy(), contact.second_torque.copy(), contact.overlap.copy(),
-               contact.status.copy(), np.empty_like(contact.particle_force),
-               np.empty_like(contact.particle_torque), np.empty_like(contact.chunk)]
+               contact.status.copy(), np.empty_like(contact.first_force),
+               np.empty_like(contact.first_torque), np.empty_like(contact.chunk)]
         tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
         kernel(contacts.pairs, contacts.start_i, contacts.slot_j, state.position,
                particles.rotation,
@@ -89,7 +89,7 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
         totals = particles.total_force.copy(), particles.total_torque.copy()
         frames = particles.rotation.copy(), particles.omega_inertial.copy()
         results = np.zeros_like(particles.results)
-        kernel(True, True, True, sim.dt, contact.particle_force, contact.particle_torque,
+        kernel(True, True, True, sim.dt, contact.first_force, contact.first_torque,
                contacts.start_j, contact.second_force, contact.second_torque,
                sim.wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
                contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
