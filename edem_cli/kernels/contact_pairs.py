@@ -18,6 +18,7 @@ from numba import njit, prange
 from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
                                              mean_curvature, pair_contact_inverse)
 from edem_cli.kernels.hertz import contact_force
+from edem_cli.kernels.quaternion import to_body_frame, to_inertial_frame
 
 UNSET = 2
 """Status of a pair slot not written since the list was built: every slot is written then."""
@@ -33,9 +34,8 @@ counts per array."""
 def _support(r, s, n):
     """Half-width |diag(s) R n| of an ellipsoid along the unit direction n (m); r: rows of
     R, s: semi-axes (tuples)."""
-    p0 = s[0] * (r[0] * n[0] + r[1] * n[1] + r[2] * n[2])
-    p1 = s[1] * (r[3] * n[0] + r[4] * n[1] + r[5] * n[2])
-    p2 = s[2] * (r[6] * n[0] + r[7] * n[1] + r[8] * n[2])
+    rn = to_body_frame(r, n)
+    p0, p1, p2 = s[0] * rn[0], s[1] * rn[1], s[2] * rn[2]
     return np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
 
 
@@ -228,9 +228,7 @@ def wall_contact(x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_da
     Returns (depth m, force N, torque N m, new history m, elastic energy J); with depth <= 0
     there is no contact and force, torque, history and energy are zero."""
     nw = normal
-    rn = (r[0] * nw[0] + r[1] * nw[1] + r[2] * nw[2],
-          r[3] * nw[0] + r[4] * nw[1] + r[5] * nw[2],
-          r[6] * nw[0] + r[7] * nw[1] + r[8] * nw[2])
+    rn = to_body_frame(r, nw)
     support = np.sqrt((s[0] * rn[0]) ** 2 + (s[1] * rn[1]) ** 2 + (s[2] * rn[2]) ** 2)
     height = (nw[0] * (x[0] - point[0]) + nw[1] * (x[1] - point[1])
               + nw[2] * (x[2] - point[2]))
@@ -244,9 +242,9 @@ def wall_contact(x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_da
               -s[2] * s[2] * rn[2] / support)
         curvature = mean_curvature(pp, s)
         # Lever arm: deepest point (R^T pp) moved half the depth towards the plane.
-        arm = (r[0] * pp[0] + r[3] * pp[1] + r[6] * pp[2] + 0.5 * depth * nw[0],
-               r[1] * pp[0] + r[4] * pp[1] + r[7] * pp[2] + 0.5 * depth * nw[1],
-               r[2] * pp[0] + r[5] * pp[1] + r[8] * pp[2] + 0.5 * depth * nw[2])
+        deepest = to_inertial_frame(r, pp)
+        arm = (deepest[0] + 0.5 * depth * nw[0], deepest[1] + 0.5 * depth * nw[1],
+               deepest[2] + 0.5 * depth * nw[2])
         c = _cross(w, arm)
         v_rel = (v[0] + c[0], v[1] + c[1], v[2] + c[2])
         f, history, u = contact_force(depth, (-nw[0], -nw[1], -nw[2]), v_rel, xi,

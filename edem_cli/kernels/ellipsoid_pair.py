@@ -25,7 +25,7 @@ Everything is scalar code on tuples: it runs for every candidate pair every step
 import numpy as np
 from numba import njit
 
-from edem_cli.kernels.quaternion import rotation_rows
+from edem_cli.kernels.quaternion import rotation_rows, to_body_frame, to_inertial_frame
 
 MAX_NEWTON = 60
 PATHOLOGICAL = -1
@@ -49,9 +49,7 @@ def _scaled_quadric(r1, s1, r2, i2, d):
     mk7 = (r2[6] * r1[3] + r2[7] * r1[4] + r2[8] * r1[5]) * s1[1]
     mk8 = (r2[6] * r1[6] + r2[7] * r1[7] + r2[8] * r1[8]) * s1[2]
     mk = (mk0, mk1, mk2, mk3, mk4, mk5, mk6, mk7, mk8)
-    m0 = r2[0] * d[0] + r2[1] * d[1] + r2[2] * d[2]
-    m1 = r2[3] * d[0] + r2[4] * d[1] + r2[5] * d[2]
-    m2 = r2[6] * d[0] + r2[7] * d[1] + r2[8] * d[2]
+    m0, m1, m2 = to_body_frame(r2, d)
     i0, i1, i2 = i2[0] * i2[0], i2[1] * i2[1], i2[2] * i2[2]
     a11 = i0 * mk[0] * mk[0] + i1 * mk[3] * mk[3] + i2 * mk[6] * mk[6]
     a12 = i0 * mk[0] * mk[1] + i1 * mk[3] * mk[4] + i2 * mk[6] * mk[7]
@@ -95,9 +93,8 @@ def _scaled_quadric_spheroid(r1, s1, r2, i2, axis2, d, rd):
     perpendicular = i2[1] if axis2 == 0 else i2[0]
     beta = perpendicular * perpendicular
     kappa = i2[axis2] * i2[axis2] - beta
-    v0 = s1[0] * (r1[0] * e0 + r1[1] * e1 + r1[2] * e2)
-    v1 = s1[1] * (r1[3] * e0 + r1[4] * e1 + r1[5] * e2)
-    v2 = s1[2] * (r1[6] * e0 + r1[7] * e1 + r1[8] * e2)
+    t = to_body_frame(r1, (e0, e1, e2))
+    v0, v1, v2 = s1[0] * t[0], s1[1] * t[1], s1[2] * t[2]
     ed = e0 * d[0] + e1 * d[1] + e2 * d[2]
     kv0, kv1, kv2 = kappa * v0, kappa * v1, kappa * v2
     a = (beta * s1[0] * s1[0] + kv0 * v0, kv0 * v1, kv0 * v2,
@@ -231,24 +228,14 @@ def _surface_geometry(r1, s1, i1, y, tau, u, w):
     p2_value = w - tau + u[0] * y[0] + u[1] * y[1] + u[2] * y[2]
     p = (s1[0] * y[0], s1[1] * y[1], s1[2] * y[2])
     g = (y[0] * i1[0], y[1] * i1[1], y[2] * i1[2])
-    offset = (r1[0] * p[0] + r1[3] * p[1] + r1[6] * p[2],
-              r1[1] * p[0] + r1[4] * p[1] + r1[7] * p[2],
-              r1[2] * p[0] + r1[5] * p[1] + r1[8] * p[2])
+    offset = to_inertial_frame(r1, p)
     h = 1.0 / np.sqrt(g[0] * g[0] + g[1] * g[1] + g[2] * g[2])
-    n = ((r1[0] * g[0] + r1[3] * g[1] + r1[6] * g[2]) * h,
-         (r1[1] * g[0] + r1[4] * g[1] + r1[7] * g[2]) * h,
-         (r1[2] * g[0] + r1[5] * g[1] + r1[8] * g[2]) * h)
+    normal = to_inertial_frame(r1, g)
+    n = (normal[0] * h, normal[1] * h, normal[2] * h)
     volume = i1[0] * i1[1] * i1[2]
     curvature = h * h * h * (s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2] - p[0] * p[0]
                              - p[1] * p[1] - p[2] * p[2]) * 0.5 * volume * volume
     return offset, n, curvature, p2_value
-
-
-@njit(cache=True, inline="always")
-def _rotate(r, d):
-    """R d for rotation rows r (9-tuple)."""
-    return (r[0] * d[0] + r[1] * d[1] + r[2] * d[2], r[3] * d[0] + r[4] * d[1] + r[5] * d[2],
-            r[6] * d[0] + r[7] * d[1] + r[8] * d[2])
 
 
 @njit(cache=True, inline="always")
@@ -267,7 +254,7 @@ def deepest_point(r1, s1, r2, s2, d, tau_guess):
     s1 = (s1[0], s1[1], s1[2])
     i1 = (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2])
     i2 = (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2])
-    rd = _rotate(r1, d)
+    rd = to_body_frame(r1, d)
     # Centre of 2 in the scaled frame of 1: outside 1 iff g(0) > 0.
     centre = (rd[0] * i1[0], rd[1] * i1[1], rd[2] * i1[2])
     outside = centre[0] * centre[0] + centre[1] * centre[1] + centre[2] * centre[2] > 1.0
@@ -313,7 +300,7 @@ def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
     wasted only for a pair that the first finds separated without a certificate."""
     zero3 = (0.0, 0.0, 0.0)
     neg = (-d[0], -d[1], -d[2])
-    rd1, rd2 = _rotate(r1, d), _rotate(r2, neg)
+    rd1, rd2 = to_body_frame(r1, d), to_body_frame(r2, neg)
     # Each centre in the scaled frame of the other body: inside it is pathological.
     c1 = (rd1[0] * i1[0], rd1[1] * i1[1], rd1[2] * i1[2])
     c2 = (rd2[0] * i2[0], rd2[1] * i2[1], rd2[2] * i2[2])

@@ -23,7 +23,7 @@ Translation: v += (h/2) a; x += h v.
 import numpy as np
 from numba import njit
 
-from edem_cli.kernels.quaternion import rotation_rows
+from edem_cli.kernels.quaternion import rotation_rows, to_body_frame
 
 # Scalar code throughout: these run for every particle every step, and small temporary arrays
 # would cost a heap allocation each.
@@ -171,9 +171,7 @@ def kick_values(h, v, w, r, f, t, inverse_mass, inverse_inertia, gravity):
          v[2] + h * (f[2] * inverse_mass + gravity[2]))
     tx, ty, tz = t[0], t[1], t[2]
     if tx != 0.0 or ty != 0.0 or tz != 0.0:
-        mx = r[0] * tx + r[1] * ty + r[2] * tz
-        my = r[3] * tx + r[4] * ty + r[5] * tz
-        mz = r[6] * tx + r[7] * ty + r[8] * tz
+        mx, my, mz = to_body_frame(r, (tx, ty, tz))
         w = (w[0] + h * mx * inverse_inertia[0], w[1] + h * my * inverse_inertia[1],
              w[2] + h * mz * inverse_inertia[2])
     return v, w

@@ -38,6 +38,20 @@ def rotation_rows(q):
             1.0 - 2.0 * (e1 * e1 + e2 * e2))
 
 
+@njit(cache=True, inline="always")
+def to_body_frame(r, v):
+    """R v for rotation rows r (9-tuple): an inertial vector in the particle frame."""
+    return (r[0] * v[0] + r[1] * v[1] + r[2] * v[2], r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
+            r[6] * v[0] + r[7] * v[1] + r[8] * v[2])
+
+
+@njit(cache=True, inline="always")
+def to_inertial_frame(r, v):
+    """R^T v for rotation rows r (9-tuple): a particle-frame vector in the inertial frame."""
+    return (r[0] * v[0] + r[3] * v[1] + r[6] * v[2], r[1] * v[0] + r[4] * v[1] + r[7] * v[2],
+            r[2] * v[0] + r[5] * v[1] + r[8] * v[2])
+
+
 @njit(cache=True)
 def multiply(p, q):
     """Hamilton product p * q of (x, y, z, w) quaternions."""

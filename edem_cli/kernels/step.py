@@ -21,7 +21,7 @@ from numba import njit, prange
 
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows, wall_contact
 from edem_cli.kernels.integrate import drift_values, kick_values
-from edem_cli.kernels.quaternion import rotation_rows
+from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
 
 # Per-chunk results of a pass, combined in chunk order.
 WALL_ENERGY = 0
@@ -35,9 +35,7 @@ RESULTS = 4
 def frame_values(q, w):
     """Rotation rows R(q) (row-major 9-tuple) and Omega_in = R^T Omega (3-tuple)."""
     r = rotation_rows(q)
-    return r, (r[0] * w[0] + r[3] * w[1] + r[6] * w[2],
-               r[1] * w[0] + r[4] * w[1] + r[7] * w[2],
-               r[2] * w[0] + r[5] * w[1] + r[8] * w[2])
+    return r, to_inertial_frame(r, w)
 
 
 @njit(cache=True)
