@@ -8,11 +8,20 @@ machine (gather: no speed-up on 2 threads; kicks slower than on 1). The long, un
 the induced-charge solve go the other way (a cold proxy solve of 159,400 charges: 22.6 s with
 OpenMP, 12.7 s with TBB), so NUMBA_THREADING_LAYER=tbb suits electrostatics-dominated runs.
 NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY in the environment always win.
+
+Fused multiply-add. The per-step contact and particle kernels compile with FUSED_MULTIPLY_ADD,
+which lets LLVM contract a * b + c into one FMA instruction (one rounding instead of two). It
+changes no order of operations, so the same machine and thread count still give the same bits
+(rule 8); on this 2-core machine it makes those kernels 9% faster. No other fast-math flag is
+used: nnan/ninf would drop the non-finite checks, and reassociation would change sums.
 """
 
 import os
 
 import numba
+
+FUSED_MULTIPLY_ADD = {"contract"}
+"""numba fastmath flags of the per-step kernels: FMA contraction only."""
 
 if "NUMBA_THREADING_LAYER" not in os.environ and \
         "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:

@@ -15,6 +15,7 @@ forces per particle is part of the particle pass (kernels.step).
 import numpy as np
 from numba import njit, prange
 
+from edem_cli.kernels import FUSED_MULTIPLY_ADD
 from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
                                              mean_curvature, pair_contact_inverse)
 from edem_cli.kernels.hertz import contact_force
@@ -53,8 +54,12 @@ def stored_rows(rotation, n):
 
 @njit(cache=True, inline="always")
 def _wrap(d, length, inverse_length):
-    """Minimum image of one separation component along a periodic axis."""
-    return d - length * np.floor(d * inverse_length + 0.5)
+    """Minimum image of one separation component along a periodic axis: d - L floor(d/L + 1/2).
+    Most pairs are not split by a face, floor is then 0 and d is returned as it is."""
+    t = d * inverse_length + 0.5
+    if 0.0 <= t < 1.0:
+        return d
+    return d - length * np.floor(t)
 
 
 @njit(cache=True, inline="always")
@@ -69,7 +74,7 @@ def _particle_range(start_i, c):
     return n_lo, n_hi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FUSED_MULTIPLY_ADD)
 def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation, velocity,
                         omega_in,
                         semi_axes, inverse_semi_axes, bounding, is_sphere, inverse_smallest,
@@ -125,6 +130,8 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                 n = (0.0, 0.0, 0.0)
                 mid = (0.0, 0.0, 0.0)
                 r_star = 0.0
+                spheres = False
+                lever_i = lever_j = 0.0
                 if dist2 < reach * reach and dist2 > 0.0:
                     dist = np.sqrt(dist2)
                     inv = 1.0 / dist
@@ -132,6 +139,7 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                     if is_sphere[i] and is_sphere[j]:
                         delta = reach - dist
                         state = OVERLAPPING
+                        spheres = True
                         n = e
                         along = bounding[i] - 0.5 * delta
                         mid = (along * e[0], along * e[1], along * e[2])
@@ -169,19 +177,36 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                 overlap[p] = delta
                 worst = max(worst, delta * max(inverse_smallest[i], inverse_smallest[j]))
                 arm_j = (mid[0] - d0, mid[1] - d1, mid[2] - d2)
-                ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)
-                cj = _cross((omega_in[j, 0], omega_in[j, 1], omega_in[j, 2]), arm_j)
-                v_rel = (velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
-                         velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
-                         velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2])
+                if spheres:
+                    # Both arms lie along n: x_C - x_i = l_i n and x_C - x_j = -l_j n with
+                    # l = radius - delta/2, so the two cross products become one.
+                    lever_i, lever_j = bounding[i] - 0.5 * delta, bounding[j] - 0.5 * delta
+                    spin = (lever_i * omega_in[i, 0] + lever_j * omega_in[j, 0],
+                            lever_i * omega_in[i, 1] + lever_j * omega_in[j, 1],
+                            lever_i * omega_in[i, 2] + lever_j * omega_in[j, 2])
+                    turn = _cross(spin, n)
+                    v_rel = (velocity[i, 0] - velocity[j, 0] + turn[0],
+                             velocity[i, 1] - velocity[j, 1] + turn[1],
+                             velocity[i, 2] - velocity[j, 2] + turn[2])
+                else:
+                    ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)
+                    cj = _cross((omega_in[j, 0], omega_in[j, 1], omega_in[j, 2]), arm_j)
+                    v_rel = (velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
+                             velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
+                             velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2])
                 m_star = mass[i] * mass[j] / (mass[i] + mass[j])
                 mi, mj = material[i], material[j]
                 f, xi, u = contact_force(delta, n, v_rel,
                                          (history[p, 0], history[p, 1], history[p, 2]), r_star,
                                          e_star[mi, mj], g_star[mi, mj], tangential_damping[mi, mj],
                                          m_star, alpha, mu, dt, model)
-                ti = _cross(mid, f)
-                tj = _cross(arm_j, f)
+                if spheres:
+                    nf = _cross(n, f)
+                    ti = (lever_i * nf[0], lever_i * nf[1], lever_i * nf[2])
+                    tj = (-lever_j * nf[0], -lever_j * nf[1], -lever_j * nf[2])
+                else:
+                    ti = _cross(mid, f)
+                    tj = _cross(arm_j, f)
                 q = slot_j[p]
                 for k in range(3):
                     history[p, k] = xi[k]

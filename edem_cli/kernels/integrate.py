@@ -32,11 +32,16 @@ from edem_cli.kernels.quaternion import rotation_rows, to_body_frame
 @njit(cache=True, inline="always")
 def _cos_sin(x):
     """(cos x, sin x); Taylor polynomials for |x| <= 0.1, where the first omitted terms
-    (x^12/12!, x^11/11!) are below 1e-20 of the result, else the library functions. Rotation
-    angles per step are tiny in DEM, and this is several times cheaper. The coefficients are
+    (x^12/12!, x^11/11!) are below 1e-20 of the result, shortened to x^4 and x^5 for
+    x^2 < 1e-6 (omitted terms below 2e-21), else the library functions. Rotation angles per
+    step are tiny in DEM, and this is several times cheaper. The coefficients are
     reciprocals folded at compile time: a division would cost as much as the whole rest."""
     if abs(x) > 0.1:
         c, s = np.cos(x), np.sin(x)
+    elif x * x < 1e-6:
+        x2 = x * x
+        c = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0))
+        s = x * (1.0 - x2 * ((1.0 / 6.0) - x2 * (1.0 / 120.0)))
     else:
         x2 = x * x
         c = 1.0 - x2 * (1.0 / 2.0) * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (
@@ -87,11 +92,15 @@ def _free_flow(qx, qy, qz, qw, px, py, pz, jx, jy, jz, h):
 
 @njit(cache=True, inline="always")
 def _unit(qx, qy, qz, qw):
-    """q / |q|. Rotations keep |q| = 1 up to rounding, so for |q|^2 = 1 + eps with
-    |eps| < 1e-6 the series 1/sqrt(1 + eps) = 1 - eps/2 + 3 eps^2/8 (next term 5 eps^3/16 <
-    1e-18) replaces a square root and a division."""
-    eps = qx * qx + qy * qy + qz * qz + qw * qw - 1.0
-    if abs(eps) < 1e-6:
+    """q / |q|. Rotations keep |q| = 1 up to rounding, so with |q|^2 = 1 + eps the series
+    1/sqrt(1 + eps) = 1 - eps/2 + 3 eps^2/8 - ... replaces a square root and a division:
+    two terms for |eps| < 1e-9 (next 3 eps^2/8 < 4e-19), three for |eps| < 1e-6 (next
+    5 eps^3/16 < 1e-18). Each step's rounding leaves |eps| near 1e-16, so the short form is
+    the one taken; the sum of squares is a tree to keep the dependency chain short."""
+    eps = (qx * qx + qy * qy) + (qz * qz + qw * qw) - 1.0
+    if abs(eps) < 1e-9:
+        scale = 1.0 - 0.5 * eps
+    elif abs(eps) < 1e-6:
         scale = 1.0 - eps * (0.5 - 0.375 * eps)
     else:
         scale = 1.0 / np.sqrt(1.0 + eps)
@@ -101,12 +110,17 @@ def _unit(qx, qy, qz, qw):
 @njit(cache=True, inline="always")
 def _cos_sinc_half(rate2, h):
     """(cos(phi/2), sin(phi/2) / |Omega|) for the angle phi = |Omega| h, from |Omega|^2
-    (rad^2/s^2) and h (s). For (phi/2)^2 <= 0.01 Taylor polynomials in (phi/2)^2, exact to
-    below 1e-20 as in _cos_sin, need neither the square root of rate2 nor a division."""
+    (rad^2/s^2) and h (s), without the square root of rate2 or a division while
+    x = (phi/2)^2 <= 0.01: Taylor polynomials in x, to x^2 for x < 1e-6 (first omitted terms
+    x^3/720 and x^3/5040, below 2e-21) and to x^5 above (below 1e-20 as in _cos_sin).
+    DEM steps turn a body by far less than 1e-3 rad, so the short form is the usual one."""
     half2 = 0.25 * h * h * rate2
     if half2 > 0.01:
         rate = np.sqrt(rate2)
         return np.cos(0.5 * rate * h), np.sin(0.5 * rate * h) / rate
+    if half2 < 1e-6:
+        return (1.0 - half2 * (0.5 - half2 * (1.0 / 24.0)),
+                0.5 * h * (1.0 - half2 * ((1.0 / 6.0) - half2 * (1.0 / 120.0))))
     c = 1.0 - half2 * (1.0 / 2.0) * (1.0 - half2 * (1.0 / 12.0) * (1.0 - half2 * (1.0 / 30.0) * (
         1.0 - half2 * (1.0 / 56.0) * (1.0 - half2 * (1.0 / 90.0)))))
     sinc = 1.0 - half2 * (1.0 / 6.0) * (1.0 - half2 * (1.0 / 20.0) * (

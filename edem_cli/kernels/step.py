@@ -19,6 +19,7 @@ pass without open, the last of an advance; within it the kicks take them from th
 import numpy as np
 from numba import njit, prange
 
+from edem_cli.kernels import FUSED_MULTIPLY_ADD
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows, wall_contact
 from edem_cli.kernels.integrate import drift_values, kick_values
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
@@ -51,7 +52,7 @@ def frames(quaternion, omega_body, rotation, omega_inertial):
             omega_inertial[n, k] = w[k]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", fastmath=FUSED_MULTIPLY_ADD)
 def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torque, start_j,
                  second_force, second_torque, wall_point, wall_normal,
                  wall_material, e_star, g_star, tangential_damping, alpha, mu, model,
