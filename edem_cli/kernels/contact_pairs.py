@@ -53,7 +53,7 @@ def stored_rows(rotation, n):
 
 
 @njit(cache=True, inline="always")
-def _wrap(d, length, inverse_length):
+def minimum_image_component(d, length, inverse_length):
     """Minimum image of one separation component along a periodic axis: d - L floor(d/L + 1/2).
     Most pairs are not split by a face, floor is then 0 and d is returned as it is."""
     t = d * inverse_length + 0.5
@@ -118,11 +118,11 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                 d1 = position[j, 1] - position[i, 1]
                 d2 = position[j, 2] - position[i, 2]
                 if periodic[0]:
-                    d0 = _wrap(d0, box_length[0], inverse_box[0])
+                    d0 = minimum_image_component(d0, box_length[0], inverse_box[0])
                 if periodic[1]:
-                    d1 = _wrap(d1, box_length[1], inverse_box[1])
+                    d1 = minimum_image_component(d1, box_length[1], inverse_box[1])
                 if periodic[2]:
-                    d2 = _wrap(d2, box_length[2], inverse_box[2])
+                    d2 = minimum_image_component(d2, box_length[2], inverse_box[2])
                 dist2 = d0 * d0 + d1 * d1 + d2 * d2
                 reach = bounding[i] + bounding[j]
                 state = SEPARATED

@@ -106,8 +106,9 @@ def _scaled_quadric_spheroid(r1, s1, r2, i2, axis2, d, rd):
 
 
 @njit(cache=True, inline="always")
-def _shifted_inverse(a, tau):
-    """(A + tau I)^-1 of a symmetric positive definite 3x3 (6-tuples) by cofactors."""
+def _shifted_cofactors(a, tau):
+    """Cofactors C of A + tau I (symmetric 3x3 as 6-tuples) and 1 / det(A + tau I), so that
+    (A + tau I)^-1 = C / det."""
     a11, a12, a13 = a[0] + tau, a[1], a[2]
     a22, a23, a33 = a[3] + tau, a[4], a[5] + tau
     c11 = a22 * a33 - a23 * a23
@@ -116,9 +117,7 @@ def _shifted_inverse(a, tau):
     c22 = a11 * a33 - a13 * a13
     c23 = a12 * a13 - a11 * a23
     c33 = a11 * a22 - a12 * a12
-    inv_det = 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
-    return (c11 * inv_det, c12 * inv_det, c13 * inv_det, c22 * inv_det, c23 * inv_det,
-            c33 * inv_det)
+    return (c11, c12, c13, c22, c23, c33), 1.0 / (a11 * c11 + a12 * c12 + a13 * c13)
 
 
 @njit(cache=True, inline="always")
@@ -133,13 +132,17 @@ def _halley_terms(a, u, tau):
     """The arithmetic of one Halley iteration at tau (see level_surface_root), without
     branches, so that two solves can overlap: y = -(A + tau I)^-1 u, g = |y|^2 - 1,
     z = (A + tau I)^-1 y, v = (A + tau I)^-1 z and Halley's step (Newton's where Halley's
-    denominator is not positive)."""
-    inv = _shifted_inverse(a, tau)
-    x = _sym_apply(inv, u)
-    y = (-x[0], -x[1], -x[2])
+    denominator is not positive). Each product is taken with the cofactors and scaled by
+    1/det afterwards, so the division runs alongside the first product instead of before it:
+    the iteration is a chain of dependent operations, and its latency is the cost."""
+    cofactors, inverse_det = _shifted_cofactors(a, tau)
+    x = _sym_apply(cofactors, u)
+    y = (-x[0] * inverse_det, -x[1] * inverse_det, -x[2] * inverse_det)
     g = y[0] * y[0] + y[1] * y[1] + y[2] * y[2] - 1.0
-    z = _sym_apply(inv, y)
-    v = _sym_apply(inv, z)
+    x = _sym_apply(cofactors, y)
+    z = (x[0] * inverse_det, x[1] * inverse_det, x[2] * inverse_det)
+    x = _sym_apply(cofactors, z)
+    v = (x[0] * inverse_det, x[1] * inverse_det, x[2] * inverse_det)
     slope = -2.0 * (y[0] * z[0] + y[1] * z[1] + y[2] * z[2])
     bend = 6.0 * (z[0] * z[0] + z[1] * z[1] + z[2] * z[2])
     denominator = 2.0 * slope * slope - g * bend

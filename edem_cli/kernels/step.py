@@ -20,7 +20,8 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels import FUSED_MULTIPLY_ADD
-from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows, wall_contact
+from edem_cli.kernels.contact_pairs import (CHUNKS, RUNS, minimum_image_component, stored_rows,
+                                           wall_contact)
 from edem_cli.kernels.integrate import drift_values, kick_values
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
 
@@ -152,7 +153,7 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                         position[n, k] = x[k]
                         d = x[k] - reference[n, k]
                         if periodic[k]:
-                            d -= box_length[k] * np.floor(d * inverse_box[k] + 0.5)
+                            d = minimum_image_component(d, box_length[k], inverse_box[k])
                         d2 += d * d
                     for k in range(4):
                         quaternion[n, k] = q[k]
