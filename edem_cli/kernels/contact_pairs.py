@@ -226,18 +226,34 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
         chunk[c, 2] = lowest
 
 
+@njit(cache=True)
+def _chunk_totals(chunk):
+    """The per-chunk results summed (energy J) or extremised in chunk order: (elastic energy,
+    largest overlap / smaller minor semi-axis, lowest status)."""
+    energy, worst, lowest = 0.0, 0.0, chunk[0, 2]
+    for c in range(CHUNKS):
+        energy += chunk[c, 0]
+        worst = max(worst, chunk[c, 1])
+        lowest = min(lowest, chunk[c, 2])
+    return energy, worst, lowest
+
+
 @njit(cache=True, parallel=True)
 def pair_forces_parallel(*args):
     """_pair_forces_chunks over the CHUNKS chunks, in RUNS runs of contiguous
-    chunks over the threads."""
+    chunks over the threads; returns _chunk_totals (one call instead of three numpy
+    reductions, which cost more than the pair loop of a small system)."""
     for t in prange(RUNS):
         _pair_forces_chunks(t * CHUNKS // RUNS, (t + 1) * CHUNKS // RUNS, *args)
+    return _chunk_totals(args[-1])
 
 
 @njit(cache=True)
 def pair_forces_serial(*args):
-    """_pair_forces_chunks over the CHUNKS chunks, one thread (same bits as parallel)."""
+    """_pair_forces_chunks over the CHUNKS chunks, one thread (same bits as parallel);
+    returns _chunk_totals."""
     _pair_forces_chunks(0, CHUNKS, *args)
+    return _chunk_totals(args[-1])
 
 
 @njit(cache=True, inline="always")

@@ -171,15 +171,33 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
         results[c, NON_FINITE] = bad
 
 
+@njit(cache=True)
+def _pass_totals(results):
+    """The per-chunk results combined in chunk order: (wall energy J, deepest wall
+    penetration / smallest semi-axis, largest squared displacement m^2, non-finite
+    particles)."""
+    energy = depth = displacement = 0.0
+    bad = 0.0
+    for c in range(CHUNKS):
+        energy += results[c, WALL_ENERGY]
+        depth = max(depth, results[c, WALL_DEPTH])
+        displacement = max(displacement, results[c, DISPLACEMENT])
+        bad += results[c, NON_FINITE]
+    return energy, depth, displacement, bad
+
+
 @njit(cache=True, parallel=True)
 def particle_pass_parallel(*args):
     """_pass_chunks over the CHUNKS chunks, in RUNS runs of contiguous chunks
-    over the threads."""
+    over the threads; returns _pass_totals."""
     for t in prange(RUNS):
         _pass_chunks(t * CHUNKS // RUNS, (t + 1) * CHUNKS // RUNS, *args)
+    return _pass_totals(args[-1])
 
 
 @njit(cache=True)
 def particle_pass_serial(*args):
-    """_pass_chunks over the CHUNKS chunks, one thread (same bits as parallel)."""
+    """_pass_chunks over the CHUNKS chunks, one thread (same bits as parallel); returns
+    _pass_totals."""
     _pass_chunks(0, CHUNKS, *args)
+    return _pass_totals(args[-1])

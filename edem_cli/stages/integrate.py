@@ -34,6 +34,8 @@ class ParticlePass:
         self.total_force = state.force_contact + state.force_electric
         self.total_torque = state.torque_contact + state.torque_electric
         self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
+        self.totals = (0.0, 0.0, 0.0, 0.0)
+        """The results of the last pass combined (kernels.step._pass_totals)."""
         self.kernel = (kernels.particle_pass_parallel if state.count >= PARALLEL_FROM
                        else kernels.particle_pass_serial)
         self.refresh_frames(state)
@@ -47,7 +49,7 @@ class ParticlePass:
         """One pass: gather (pair forces, walls, totals), close (second half-kick), open (first
         half-kick of the next step and the drift), in that order per particle."""
         sim, pairs = self.sim, self.contact
-        self.kernel(
+        self.totals = self.kernel(
             gather, close, open_, sim.dt, pairs.first_force, pairs.first_torque,
             contacts.start_j, pairs.second_force, pairs.second_torque, sim.wall_point,
             sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
@@ -61,16 +63,16 @@ class ParticlePass:
 
     def wall_energy(self) -> float:
         """Elastic energy of the wall contacts of the last gathering pass (J)."""
-        return float(self.results[:, kernels.WALL_ENERGY].sum())
+        return self.totals[kernels.WALL_ENERGY]
 
     def deepest_wall_ratio(self) -> float:
         """Deepest wall penetration / smallest semi-axis of the last gathering pass."""
-        return float(self.results[:, kernels.WALL_DEPTH].max())
+        return self.totals[kernels.WALL_DEPTH]
 
     def displacement_squared(self) -> float:
         """Largest squared displacement since the list build, from the last drift (m^2)."""
-        return float(self.results[:, kernels.DISPLACEMENT].max())
+        return self.totals[kernels.DISPLACEMENT]
 
     def non_finite(self) -> bool:
         """Whether the last pass left any particle's position or velocity non-finite."""
-        return bool(self.results[:, kernels.NON_FINITE].any())
+        return self.totals[kernels.NON_FINITE] > 0.0
