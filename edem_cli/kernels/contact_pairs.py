@@ -33,8 +33,10 @@ counts per array."""
 
 @njit(cache=True, inline="always")
 def _support(r, s, n):
-    """Half-width |diag(s) R n| of an ellipsoid along the unit direction n (m); r: rows of
-    R, s: semi-axes (tuples)."""
+    """|diag(s) R n|: for a unit n the half-width of an ellipsoid along n (m), for any n that
+    times |n| (support functions are homogeneous), so the centre-line test
+    support_i(e) + support_j(e) > |d| reads _support(d) + _support(d) > |d|^2 without the
+    unit vector; r: rows of R, s: semi-axes (tuples)."""
     rn = to_body_frame(r, n)
     p0, p1, p2 = s[0] * rn[0], s[1] * rn[1], s[2] * rn[2]
     return np.sqrt(p0 * p0 + p1 * p1 + p2 * p2)
@@ -133,10 +135,10 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                 spheres = False
                 lever_i = lever_j = 0.0
                 if dist2 < reach * reach and dist2 > 0.0:
-                    dist = np.sqrt(dist2)
-                    inv = 1.0 / dist
-                    e = (d0 * inv, d1 * inv, d2 * inv)
                     if is_sphere[i] and is_sphere[j]:
+                        dist = np.sqrt(dist2)
+                        inv = 1.0 / dist
+                        e = (d0 * inv, d1 * inv, d2 * inv)
                         delta = reach - dist
                         state = OVERLAPPING
                         spheres = True
@@ -148,13 +150,14 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                         ri, rj = stored_rows(rotation, i), stored_rows(rotation, j)
                         si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
                         sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
-                        if _support(ri, si, e) + _support(rj, sj, e) > dist:
+                        d = (d0, d1, d2)
+                        if _support(ri, si, d) + _support(rj, sj, d) > dist2:
                             # Centre-line projections overlap: the exact test (ellipsoid_pair).
                             state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
                                 ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],
                                          inverse_semi_axes[i, 2]),
                                 rj, sj, (inverse_semi_axes[j, 0], inverse_semi_axes[j, 1],
-                                         inverse_semi_axes[j, 2]), (d0, d1, d2), tau1[p], tau2[p])
+                                         inverse_semi_axes[j, 2]), d, tau1[p], tau2[p])
                             tau1[p] = t1
                             tau2[p] = t2
                             r_star = 1.0 / (h1 + h2)
