@@ -291,7 +291,7 @@ def pair_contact_rows(r1, s1, r2, s2, d, tau1_guess, tau2_guess):
                                 tau2_guess)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
     """pair_contact_rows with the inverse semi-axes i1, i2 (1/m) given too: six divisions
     cost as much as a fifth of the rest. A warm start tau1_guess > 0 that certifies
@@ -300,7 +300,8 @@ def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
     The two level-surface solves (the point of 1 deepest in 2, tau1, and of 2 deepest in 1,
     tau2) are independent, and each iteration is one long chain of dependent operations, so
     they run in lock step: the processor overlaps the two chains. The second solve is
-    wasted only for a pair that the first finds separated without a certificate."""
+    wasted only for a pair that the first finds separated without a certificate. Inlined
+    into the pair kernel: a call would pass its 35 inputs through memory (8% of case (b))."""
     zero3 = (0.0, 0.0, 0.0)
     neg = (-d[0], -d[1], -d[2])
     rd1, rd2 = to_body_frame(r1, d), to_body_frame(r2, neg)
