@@ -134,7 +134,14 @@ def _spherical_rotation(qx, qy, qz, qw, wx, wy, wz, h):
     and the body turns by phi = |Omega| h about it, q <- cos(phi/2) q + sin(phi/2) B(e) q
     with B(e) q the eq. 2.6 column for the unit rate e = Omega/|Omega|. B is linear in e, so
     sin(phi/2) B(e) q = (sin(phi/2)/|Omega|) B(Omega) q. Returns the unit q."""
-    ch, k = _cos_sinc_half(wx * wx + wy * wy + wz * wz, h)
+    return _rotation_at_rate(qx, qy, qz, qw, wx, wy, wz, wx * wx + wy * wy + wz * wz, h)
+
+
+@njit(cache=True, inline="always")
+def _rotation_at_rate(qx, qy, qz, qw, wx, wy, wz, rate2, h):
+    """_spherical_rotation given |Omega|^2 = rate2 as well, which a caller may know before
+    Omega itself."""
+    ch, k = _cos_sinc_half(rate2, h)
     bx = qw * wx - qz * wy + qy * wz
     by = qz * wx + qw * wy - qx * wz
     bz = -qy * wx + qx * wy + qw * wz
@@ -151,10 +158,13 @@ def _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h):
     other = 1 if axis == 0 else 0
     j_perp = inverse_inertia[other]
     rate = j_s - j_perp
-    qx, qy, qz, qw, px, py, pz = _substep(q[0], q[1], q[2], q[3], inertia[0] * w[0],
-                                          inertia[1] * w[1], inertia[2] * w[2], rate, rate,
+    px, py, pz = inertia[0] * w[0], inertia[1] * w[1], inertia[2] * w[2]
+    # The sub-flow turns Pi about the symmetry axis and keeps |Pi|, so the rate of the second
+    # rotation is known at the start: the two no longer wait on each other.
+    rate2 = (px * px + py * py + pz * pz) * (j_perp * j_perp)
+    qx, qy, qz, qw, px, py, pz = _substep(q[0], q[1], q[2], q[3], px, py, pz, rate, rate,
                                           rate, axis, h)
-    q = _spherical_rotation(qx, qy, qz, qw, px * j_perp, py * j_perp, pz * j_perp, h)
+    q = _rotation_at_rate(qx, qy, qz, qw, px * j_perp, py * j_perp, pz * j_perp, rate2, h)
     return q, (px * inverse_inertia[0], py * inverse_inertia[1], pz * inverse_inertia[2])
 
 
