@@ -78,12 +78,11 @@ def _particle_range(start_i, c):
 
 @njit(cache=True, error_model="numpy", fastmath=FUSED_MULTIPLY_ADD)
 def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation, velocity,
-                        omega_in,
-                        semi_axes, inverse_semi_axes, bounding, is_sphere, inverse_smallest,
-                        mass, material,
-                        e_star, g_star, tangential_damping, box_length, periodic, alpha, mu, dt,
-                        model, tau1, tau2, history, second_force, second_torque, overlap,
-                        status, first_force, first_torque, chunk):
+                        omega_in, semi_axes, inverse_semi_axes, bounding, is_sphere,
+                        inverse_smallest, mass, material, e_star, g_star, tangential_damping,
+                        box_length, periodic, alpha, mu, dt, model, tau1, tau2, history,
+                        second_force, second_torque, overlap, status, first_force, first_torque,
+                        chunk):
     """Contact forces of the candidate pairs (P, 2) in chunks first..last-1 (of CHUNKS): chunk
     c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
     which they are the first member (the list is sorted by i).

@@ -90,14 +90,14 @@ class ContactStage:
             self._pairs = pairs
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
-        energy, worst, lowest = pair_forces(pairs, contacts.start_i, contacts.slot_j, state.position, rotation,
-                    state.velocity, omega_inertial, state.semi_axes, self.inverse_semi_axes,
-                    self.bounding, self.is_sphere, self.inverse_smallest, state.mass,
-                    state.material, sim.e_star, sim.g_star, self.tangential_damping, self.box,
-                    sim.periodic, sim.damping, sim.friction, sim.dt, sim.friction_model,
-                    contacts.tau1, contacts.tau2, contacts.history, self.second_force,
-                    self.second_torque, self.overlap, self.status, self.first_force,
-                    self.first_torque, self.chunk)
+        energy, worst, lowest = pair_forces(
+            pairs, contacts.start_i, contacts.slot_j, state.position, rotation, state.velocity,
+            omega_inertial, state.semi_axes, self.inverse_semi_axes, self.bounding,
+            self.is_sphere, self.inverse_smallest, state.mass, state.material, sim.e_star,
+            sim.g_star, self.tangential_damping, self.box, sim.periodic, sim.damping,
+            sim.friction, sim.dt, sim.friction_model, contacts.tau1, contacts.tau2,
+            contacts.history, self.second_force, self.second_torque, self.overlap, self.status,
+            self.first_force, self.first_torque, self.chunk)
         if len(pairs) and (lowest < 0 or worst > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
         return energy

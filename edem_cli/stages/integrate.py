@@ -21,8 +21,8 @@ from edem_cli.state import ParticleState
 class ParticlePass:
     """Runs kernels.step's pass for one system. Holds the constants 1/m (1/kg) and 1/I
     (1/(kg m^2)), the frames rotation (N, 9) and omega_inertial (N, 3) rad/s, the totals
-    total_force (N, 3) N and total_torque (N, 3) N m, and the per-chunk results of the last
-    pass (kernels.step.WALL_ENERGY ...)."""
+    total_force (N, 3) N and total_torque (N, 3) N m, the kernel's per-chunk results array and
+    their combination for the last pass (totals, indexed by kernels.step.WALL_ENERGY ...)."""
 
     def __init__(self, state: ParticleState, sim: Simulation, contact: ContactStage):
         self.sim = sim
