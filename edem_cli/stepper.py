@@ -93,7 +93,7 @@ class Stepper:
         state, particles = self.state, self.particles
         self._pass(gather=False, close=False, open_=True)
         for done in range(steps):
-            detect(state, self.sim, self.contacts, particles.displacement_squared())
+            detect(state, self.sim, self.contacts, particles.motion_squared())
             self._pair_and_electric_forces(state.step + 1)
             self._pass(gather=True, close=True, open_=done < steps - 1)
             state.step += 1

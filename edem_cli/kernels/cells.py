@@ -142,20 +142,3 @@ def sphere_pairs(position, radius, pad, box_min, box_length, periodic):
     pairs = np.empty((total, 2), dtype=np.int64)
     _scan(position, radius, pad, box_length, periodic, dims, cell_of, order, start, pairs, True)
     return pairs
-
-
-@njit(cache=True)
-def max_displacement_squared(position, reference, box_length, periodic):
-    """max_n |x_n - x_ref,n|^2 (m^2), minimum image on periodic axes; inf if any reference
-    is NaN (never built)."""
-    worst = 0.0
-    for n in range(position.shape[0]):
-        d2 = 0.0
-        for k in range(3):
-            d = position[n, k] - reference[n, k]
-            if periodic[k]:
-                d -= box_length[k] * np.round(d / box_length[k])
-            d2 += d * d
-        if not d2 <= worst:
-            worst = d2 if d2 == d2 else np.inf
-    return worst

@@ -32,10 +32,10 @@ per chunk, since every call of a kernel with array arguments costs two atomic re
 counts per array."""
 
 @njit(cache=True, inline="always")
-def _support(r, s, n):
+def half_width(r, s, n):
     """|diag(s) R n|: for a unit n the half-width of an ellipsoid along n (m), for any n that
     times |n| (support functions are homogeneous), so the centre-line test
-    support_i(e) + support_j(e) > |d| reads _support(d) + _support(d) > |d|^2 without the
+    support_i(e) + support_j(e) > |d| reads half_width(d) + half_width(d) > |d|^2 without the
     unit vector; r: rows of R, s: semi-axes (tuples)."""
     rn = to_body_frame(r, n)
     p0, p1, p2 = s[0] * rn[0], s[1] * rn[1], s[2] * rn[2]
@@ -150,7 +150,7 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                         si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
                         sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])
                         d = (d0, d1, d2)
-                        if _support(ri, si, d) + _support(rj, sj, d) > dist2:
+                        if half_width(ri, si, d) + half_width(rj, sj, d) > dist2:
                             # Centre-line projections overlap: the exact test (ellipsoid_pair).
                             state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
                                 ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],

@@ -7,7 +7,7 @@ needs, per particle and with no coupling between particles,
     close    v += dt/2 a,  Omega kicked by M         (completes step n)
     open     v += dt/2 a,  Omega kicked by M; drift x, q over dt   (starts step n + 1)
     frame    R(q) rows and the inertial angular velocity for the next pair evaluation;
-             displacement since the last list build; non-finite check.
+             motion bound since the last list build (kernels.candidates); non-finite check.
 
 One pass does any run of these (flags gather, close, open), so that the close kick of one
 step and the open kick and drift of the next touch each particle once. The two kicks stay
@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels import FUSED_MULTIPLY_ADD
+from edem_cli.kernels.candidates import motion_squared
 from edem_cli.kernels.contact_pairs import (CHUNKS, RUNS, minimum_image_component, stored_rows,
                                            wall_contact)
 from edem_cli.kernels.integrate import drift_values, kick_values
@@ -28,7 +29,7 @@ from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
 # Per-chunk results of a pass, combined in chunk order.
 WALL_ENERGY = 0
 WALL_DEPTH = 1
-DISPLACEMENT = 2
+MOTION = 2
 NON_FINITE = 3
 RESULTS = 4
 
@@ -60,17 +61,18 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                  wall_history, position, quaternion, velocity, omega_body, semi_axes, smallest,
                  mass, inertia, inverse_mass, inverse_inertia, material, gravity,
                  force_electric, torque_electric, force_contact, torque_contact, total_force,
-                 total_torque, rotation, omega_inertial, reference, box_length, periodic,
-                 results):
+                 total_torque, rotation, omega_inertial, reference, reference_quaternion,
+                 rotation_reach, box_length, periodic, results):
     """The pass over the particles of chunks first..last-1 (of CHUNKS). Arrays (N, ...) in SI
     units as in kernels.contact_pairs and kernels.integrate; first_force, first_torque (N, 3):
     the pair kernel's sums over the pairs in which a particle is the first member;
     second_force, second_torque (P, 3): force and torque on the second member of each pair,
     in second-member order, which start_j (N + 1,) delimits per particle.
     rotation (N, 9), omega_inertial (N, 3) are read by the walls and rewritten after a drift;
-    reference (N, 3) m: positions at the last list build.
+    reference (N, 3) m, reference_quaternion (N, 4): positions and orientations at the last
+    list build; rotation_reach (N,) m: 2 a_max, 0 for spheres (kernels.candidates).
     results[c] = (wall energy J, deepest wall penetration / smallest semi-axis, largest
-    squared displacement m^2 since the build, non-finite particles)."""
+    squared motion bound m^2 since the build (kernels.candidates), non-finite particles)."""
     count = position.shape[0]
     for c in range(first, last):
         lo, hi = c * count // CHUNKS, (c + 1) * count // CHUNKS
@@ -79,7 +81,7 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
         inverse_box = (1.0 / box_length[0], 1.0 / box_length[1], 1.0 / box_length[2])
         wall_energy = 0.0
         wall_depth = 0.0
-        displacement = 0.0
+        motion = 0.0
         bad = 0
         for n in range(lo, hi):
             x = (position[n, 0], position[n, 1], position[n, 2])
@@ -157,8 +159,14 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                         d2 += d * d
                     for k in range(4):
                         quaternion[n, k] = q[k]
-                    if not d2 <= displacement:
-                        displacement = d2 if d2 == d2 else np.inf
+                    reach = rotation_reach[n]
+                    if reach != 0.0:
+                        d2 = motion_squared(d2, q, (reference_quaternion[n, 0],
+                                                    reference_quaternion[n, 1],
+                                                    reference_quaternion[n, 2],
+                                                    reference_quaternion[n, 3]), reach)
+                    if not d2 <= motion:
+                        motion = d2 if d2 == d2 else np.inf
                 for k in range(3):
                     velocity[n, k] = v[k]
                     omega_body[n, k] = w[k]
@@ -167,23 +175,23 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                 bad += 1
         results[c, WALL_ENERGY] = wall_energy
         results[c, WALL_DEPTH] = wall_depth
-        results[c, DISPLACEMENT] = displacement
+        results[c, MOTION] = motion
         results[c, NON_FINITE] = bad
 
 
 @njit(cache=True)
 def _pass_totals(results):
     """The per-chunk results combined in chunk order: (wall energy J, deepest wall
-    penetration / smallest semi-axis, largest squared displacement m^2, non-finite
+    penetration / smallest semi-axis, largest squared motion bound m^2, non-finite
     particles)."""
-    energy = depth = displacement = 0.0
+    energy = depth = motion = 0.0
     bad = 0.0
     for c in range(CHUNKS):
         energy += results[c, WALL_ENERGY]
         depth = max(depth, results[c, WALL_DEPTH])
-        displacement = max(displacement, results[c, DISPLACEMENT])
+        motion = max(motion, results[c, MOTION])
         bad += results[c, NON_FINITE]
-    return energy, depth, displacement, bad
+    return energy, depth, motion, bad
 
 
 @njit(cache=True, parallel=True)

@@ -19,7 +19,7 @@ from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
 from edem_cli.kernels.hertz import tangential_damping_table
 from edem_cli.stages import PARALLEL_FROM
-from edem_cli.stages.detect import ContactList
+from edem_cli.stages.detect import ContactList, rotation_reach
 from edem_cli.state import ParticleState
 
 MAX_OVERLAP_FRACTION = 0.3
@@ -49,6 +49,8 @@ class ContactStage:
         self.smallest = state.semi_axes.min(axis=1)
         self.inverse_smallest = 1.0 / self.smallest
         self.inverse_semi_axes = 1.0 / state.semi_axes
+        self.rotation_reach = rotation_reach(state.semi_axes)
+        """2 a_max per particle, 0 for spheres (m): the detect stage's motion bound."""
         self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION

@@ -2,9 +2,11 @@
 contact history.
 
 The list holds every pair whose bounding spheres (radius = largest semi-axis) come within
-`skin` of each other; it is rebuilt by the cell list of kernels.cells (linear in N) only when
-some particle has moved more than skin/2 since the last build, so any pair that can touch is
-in it. Pairs are sorted by (i, j); a rebuild carries each surviving pair's history (level-
+`skin` of each other, found by the cell list of kernels.cells (linear in N), less the pairs
+with an ellipsoid that are at least `skin` apart along their centre line
+(kernels.candidates). It is rebuilt only when some particle's motion bound (displacement
+plus, for an ellipsoid, the chord its rotation sweeps) exceeds skin/2 since the last build,
+so any pair that can touch is in it. Pairs are sorted by (i, j); a rebuild carries each surviving pair's history (level-
 surface parameters tau1, tau2 for warm starts, tangential spring xi) over by key. The exact
 separation test and the contact geometry run per pair in the contact stage's kernel, which
 shares one root solve between them (kernels.ellipsoid_pair).
@@ -17,7 +19,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from edem_cli.build import Simulation
-from edem_cli.kernels.cells import max_displacement_squared, sphere_pairs
+from edem_cli.kernels.candidates import max_motion_squared, within_skin_along_centre_line
+from edem_cli.kernels.cells import sphere_pairs
 from edem_cli.state import ParticleState
 
 SKIN_FRACTION = 0.1
@@ -29,7 +32,8 @@ class ContactList:
     """Candidate pairs and the contact history that persists between steps.
 
     pairs (P, 2) int64, i < j, sorted; tau1, tau2 (P,) warm starts; history (P, 3) m;
-    wall_history (N, W, 3) m; reference (N, 3) m: positions at the last rebuild.
+    wall_history (N, W, 3) m; reference (N, 3) m and reference_quaternion (N, 4): positions
+    and orientations at the last rebuild.
     CSR views (start_i; start_j, order_j) list each particle's pairs as first member (the
     list is sorted by it) and as second member, in list order; slot_j[p] is pair p's place
     in the second-member order."""
@@ -40,6 +44,7 @@ class ContactList:
     history: np.ndarray
     wall_history: np.ndarray
     reference: np.ndarray
+    reference_quaternion: np.ndarray
     largest_bounding: float
     rebuilds: int = 0
 
@@ -49,6 +54,7 @@ class ContactList:
         contacts = cls(pairs=np.empty((0, 2), np.int64), tau1=np.empty(0), tau2=np.empty(0),
                        history=np.empty((0, 3)), wall_history=np.zeros((particles, walls, 3)),
                        reference=np.full((particles, 3), np.nan),
+                       reference_quaternion=np.full((particles, 4), np.nan),
                        largest_bounding=float(state.semi_axes.max()))
         contacts.index()
         return contacts
@@ -67,13 +73,17 @@ class ContactList:
         """What a checkpoint must hold to continue bit for bit."""
         return {"pairs": self.pairs, "tau1": self.tau1, "tau2": self.tau2,
                 "history": self.history, "wall_history": self.wall_history,
-                "reference": self.reference,
+                "reference": self.reference, "reference_quaternion": self.reference_quaternion,
                 "rebuilds": np.array(self.rebuilds, dtype=np.int64)}
 
     @classmethod
     def from_arrays(cls, arrays: dict[str, np.ndarray], state: ParticleState) -> "ContactList":
         arrays = dict(arrays)
         rebuilds = int(arrays.pop("rebuilds"))
+        if "reference_quaternion" not in arrays:
+            # A checkpoint of an edem before the tightened list: rebuild at the next step.
+            arrays["reference"] = np.full_like(arrays["reference"], np.nan)
+            arrays["reference_quaternion"] = np.full((state.count, 4), np.nan)
         contacts = cls(**arrays, rebuilds=rebuilds,
                        largest_bounding=float(state.semi_axes.max()))
         contacts.index()
@@ -93,6 +103,11 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     skin = SKIN_FRACTION * contacts.largest_bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
     pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic)
+    is_sphere = state.semi_axes.min(axis=1) == bounding
+    if not is_sphere.all():
+        pairs = pairs[within_skin_along_centre_line(pairs, state.position, state.quaternion,
+                                                    state.semi_axes, is_sphere, skin, box,
+                                                    sim.periodic)]
     n = state.count
     keys = pairs[:, 0] * n + pairs[:, 1]
     order = np.argsort(keys, kind="stable")
@@ -108,20 +123,29 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     history[found] = contacts.history[where[found]]
     contacts.pairs, contacts.tau1, contacts.tau2, contacts.history = pairs, tau1, tau2, history
     contacts.reference = state.position.copy()
+    contacts.reference_quaternion = state.quaternion.copy()
     contacts.rebuilds += 1
     contacts.index()
 
 
+def rotation_reach(semi_axes: np.ndarray) -> np.ndarray:
+    """Per particle, 2 a_max (m), the factor of the rotation chord in the motion bound
+    (kernels.candidates); 0 for a sphere, which keeps its shape when it turns."""
+    largest = semi_axes.max(axis=1)
+    return np.where(semi_axes.min(axis=1) == largest, 0.0, 2.0 * largest)
+
+
 def detect(state: ParticleState, sim: Simulation, contacts: ContactList,
-           displacement_squared: float | None = None) -> ContactList:
-    """Bring the candidate list up to date with the current positions (in place).
-    displacement_squared: the largest squared displacement (m^2) since the last build, if the
-    caller has it (the stepper's particle pass computes it during the drift)."""
+           motion_squared: float | None = None) -> ContactList:
+    """Bring the candidate list up to date with the current positions and orientations (in
+    place). motion_squared: the largest squared motion bound (m^2) since the last build, if
+    the caller has it (the stepper's particle pass computes it during the drift)."""
     skin = SKIN_FRACTION * contacts.largest_bounding
-    if displacement_squared is None:
+    if motion_squared is None:
         box = np.where(sim.periodic, sim.box_length, 1.0)
-        displacement_squared = max_displacement_squared(state.position, contacts.reference,
-                                                        box, sim.periodic)
-    if not displacement_squared <= (0.5 * skin) ** 2:
+        motion_squared = max_motion_squared(state.position, state.quaternion,
+                                            contacts.reference, contacts.reference_quaternion,
+                                            rotation_reach(state.semi_axes), box, sim.periodic)
+    if not motion_squared <= (0.5 * skin) ** 2:
         _rebuild(state, sim, contacts)
     return contacts

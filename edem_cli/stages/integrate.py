@@ -59,7 +59,8 @@ class ParticlePass:
             self.inverse_inertia, state.material, sim.gravity, state.force_electric,
             state.torque_electric, state.force_contact, state.torque_contact, self.total_force,
             self.total_torque, self.rotation, self.omega_inertial, contacts.reference,
-            pairs.box, sim.periodic, self.results)
+            contacts.reference_quaternion, pairs.rotation_reach, pairs.box, sim.periodic,
+            self.results)
 
     def wall_energy(self) -> float:
         """Elastic energy of the wall contacts of the last gathering pass (J)."""
@@ -69,9 +70,10 @@ class ParticlePass:
         """Deepest wall penetration / smallest semi-axis of the last gathering pass."""
         return self.totals[kernels.WALL_DEPTH]
 
-    def displacement_squared(self) -> float:
-        """Largest squared displacement since the list build, from the last drift (m^2)."""
-        return self.totals[kernels.DISPLACEMENT]
+    def motion_squared(self) -> float:
+        """Largest squared motion bound since the list build, from the last drift (m^2):
+        displacement plus rotation chord (kernels.candidates)."""
+        return self.totals[kernels.MOTION]
 
     def non_finite(self) -> bool:
         """Whether the last pass left any particle's position or velocity non-finite."""

@@ -98,7 +98,8 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
                state.inertia, particles.inverse_mass, particles.inverse_inertia,
                state.material, sim.gravity, state.force_electric, state.torque_electric,
                copies["force_contact"], copies["torque_contact"], *totals, *frames,
-               contacts.reference, contact.box, sim.periodic, results)
+               contacts.reference, contacts.reference_quaternion, contact.rotation_reach,
+               contact.box, sim.periodic, results)
         return list(copies.values()) + [wall_history, *totals, *frames, results]
 
     for a, b in zip(one_pass(step_kernels.particle_pass_serial),
