@@ -87,12 +87,12 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
     c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
     which they are the first member (the list is sorted by i).
 
-    In: positions (N, 3) m, rotation rows (N, 9), velocities (N, 3) m/s, inertial angular
-    velocities (N, 3) rad/s, semi-axes and their inverses (N, 3) m and 1/m, bounding radii
-    (N,) m, is_sphere (N,),
-    1 / smallest semi-axis (N,) 1/m, masses (N,) kg, material indices (N,), E* and G*
-    tables (M, M) Pa (stiffness scale applied), sqrt(4 G*/E*) (M, M), box (3,) and
-    periodic (3,) for the minimum image, alpha, mu, dt s, friction model.
+    In: positions (N, 3) m, rotation rows (N, 9) or None (below), velocities (N, 3) m/s,
+    inertial angular velocities (N, 3) rad/s, semi-axes and their inverses (N, 3) m and 1/m,
+    bounding radii (N,) m, is_sphere (N,), 1 / smallest semi-axis (N,) 1/m, masses (N,) kg,
+    material indices (N,), E* and G* tables (M, M) Pa (stiffness scale applied),
+    sqrt(4 G*/E*) (M, M), box (3,) and periodic (3,) for the minimum image, alpha, mu, dt s,
+    friction model.
     In/out per pair: tau1, tau2 (warm starts), history (P, 3) m.
     In/out per pair: status (P,) int8, OVERLAPPING, SEPARATED or PATHOLOGICAL (UNSET after a
     list build). Out per pair: force and torque on j (P, 3) N and N m at the pair's place
@@ -103,7 +103,11 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
     in which it is the first member (N, 3): the particle pass adds those in which it is the
     second.
     Out per chunk, chunk[c] = (elastic energy J, largest overlap / smaller minor semi-axis,
-    lowest status)."""
+    lowest status).
+
+    rotation is None when every particle is a sphere: numba then prunes the ellipsoid branch
+    at compile time (an argument's `is not None` test on its type), and the sphere path, with
+    the registers to itself, is 10% faster (case (a))."""
     for c in range(first, last):
         n_lo, n_hi = _particle_range(start_i, c)
         inverse_box = (1.0 / box_length[0], 1.0 / box_length[1], 1.0 / box_length[2])
@@ -145,7 +149,7 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                         along = bounding[i] - 0.5 * delta
                         mid = (along * e[0], along * e[1], along * e[2])
                         r_star = bounding[i] * bounding[j] / reach
-                    else:
+                    elif rotation is not None:
                         ri, rj = stored_rows(rotation, i), stored_rows(rotation, j)
                         si = (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2])
                         sj = (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2])

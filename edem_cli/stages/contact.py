@@ -46,6 +46,8 @@ class ContactStage:
         self.sim = sim
         self.bounding = state.semi_axes.max(axis=1)
         self.is_sphere = state.semi_axes.min(axis=1) == self.bounding
+        self.spheres_only = bool(self.is_sphere.all())
+        """No ellipsoid: the pair kernel gets no rotation rows and compiles without that path."""
         self.smallest = state.semi_axes.min(axis=1)
         self.inverse_smallest = 1.0 / self.smallest
         self.inverse_semi_axes = 1.0 / state.semi_axes
@@ -93,7 +95,8 @@ class ContactStage:
         pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
                        else kernels.pair_forces_serial)
         energy, worst, lowest = pair_forces(
-            pairs, contacts.start_i, contacts.slot_j, state.position, rotation, state.velocity,
+            pairs, contacts.start_i, contacts.slot_j, state.position,
+            None if self.spheres_only else rotation, state.velocity,
             omega_inertial, state.semi_axes, self.inverse_semi_axes, self.bounding,
             self.is_sphere, self.inverse_smallest, state.mass, state.material, sim.e_star,
             sim.g_star, self.tangential_damping, self.box, sim.periodic, sim.damping,

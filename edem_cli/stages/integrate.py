@@ -51,7 +51,8 @@ class ParticlePass:
         sim, pairs = self.sim, self.contact
         self.totals = self.kernel(
             gather, close, open_, sim.dt, pairs.first_force, pairs.first_torque,
-            contacts.start_j, pairs.second_force, pairs.second_torque, sim.wall_point,
+            contacts.start_j, pairs.second_force, pairs.second_torque,
+            sim.wall_point if len(sim.wall_point) else None,
             sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
             sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
             state.position, state.quaternion, state.velocity, state.omega_body,

@@ -55,53 +55,86 @@ def test_advance_is_bitwise_equal_to_single_steps():
     assert fused.elastic_energy == single.elastic_energy
 
 
-def test_serial_and_parallel_kernels_give_the_same_bits():
-    stepper = _lattice_with_walls()
-    stepper.advance(20)
+def _pair_outputs(stepper, kernel, rotation):
+    """Everything the pair kernel writes, from the stage's slots (slots of pairs already apart
+    are kept), with the given rotation rows (or None)."""
     state, contacts, contact, particles = (stepper.state, stepper.contacts, stepper.contact,
                                            stepper.particles)
     sim = stepper.sim
+    out = [contact.second_force.copy(), contact.second_torque.copy(), contact.overlap.copy(),
+           contact.status.copy(), np.empty_like(contact.first_force),
+           np.empty_like(contact.first_torque), np.empty_like(contact.chunk)]
+    tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
+    kernel(contacts.pairs, contacts.start_i, contacts.slot_j, state.position, rotation,
+           state.velocity, particles.omega_inertial, state.semi_axes,
+           contact.inverse_semi_axes, contact.bounding, contact.is_sphere,
+           contact.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
+           contact.tangential_damping, contact.box, sim.periodic, sim.damping, sim.friction,
+           sim.dt, sim.friction_model, tau1, tau2, history, *out)
+    return out + [tau1, tau2, history]
 
-    def pairs(kernel):
-        # The pair slots start from the stage's (slots of pairs already apart are kept).
-        out = [contact.second_force.copy(), contact.second_torque.copy(), contact.overlap.copy(),
-               contact.status.copy(), np.empty_like(contact.first_force),
-               np.empty_like(contact.first_torque), np.empty_like(contact.chunk)]
-        tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
-        kernel(contacts.pairs, contacts.start_i, contacts.slot_j, state.position,
-               particles.rotation,
-               state.velocity, particles.omega_inertial, state.semi_axes,
-               contact.inverse_semi_axes, contact.bounding, contact.is_sphere,
-               contact.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
-               contact.tangential_damping, contact.box, sim.periodic, sim.damping, sim.friction,
-               sim.dt, sim.friction_model, tau1, tau2, history, *out)
-        return out + [tau1, tau2, history]
 
-    for a, b in zip(pairs(contact_pairs.pair_forces_serial),
-                    pairs(contact_pairs.pair_forces_parallel)):
-        np.testing.assert_array_equal(a, b)
+def _pass_outputs(stepper, kernel, wall_point):
+    """Everything a fused particle pass writes, from copies of the state, with the given wall
+    points (or None)."""
+    state, contacts, contact, particles = (stepper.state, stepper.contacts, stepper.contact,
+                                           stepper.particles)
+    sim = stepper.sim
+    copies = {name: getattr(state, name).copy() for name in
+              ("position", "quaternion", "velocity", "omega_body", "force_contact",
+               "torque_contact")}
+    wall_history = contacts.wall_history.copy()
+    totals = particles.total_force.copy(), particles.total_torque.copy()
+    frames = particles.rotation.copy(), particles.omega_inertial.copy()
+    results = np.zeros_like(particles.results)
+    kernel(True, True, True, sim.dt, contact.first_force, contact.first_torque,
+           contacts.start_j, contact.second_force, contact.second_torque,
+           wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
+           contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
+           wall_history, copies["position"], copies["quaternion"], copies["velocity"],
+           copies["omega_body"], state.semi_axes, contact.smallest, state.mass,
+           state.inertia, particles.inverse_mass, particles.inverse_inertia,
+           state.material, sim.gravity, state.force_electric, state.torque_electric,
+           copies["force_contact"], copies["torque_contact"], *totals, *frames,
+           contacts.reference, contacts.reference_quaternion, contact.rotation_reach,
+           contact.box, sim.periodic, results)
+    return list(copies.values()) + [wall_history, *totals, *frames, results]
 
-    def one_pass(kernel):
-        copies = {name: getattr(state, name).copy() for name in
-                  ("position", "quaternion", "velocity", "omega_body", "force_contact",
-                   "torque_contact")}
-        wall_history = contacts.wall_history.copy()
-        totals = particles.total_force.copy(), particles.total_torque.copy()
-        frames = particles.rotation.copy(), particles.omega_inertial.copy()
-        results = np.zeros_like(particles.results)
-        kernel(True, True, True, sim.dt, contact.first_force, contact.first_torque,
-               contacts.start_j, contact.second_force, contact.second_torque,
-               sim.wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
-               contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
-               wall_history, copies["position"], copies["quaternion"], copies["velocity"],
-               copies["omega_body"], state.semi_axes, contact.smallest, state.mass,
-               state.inertia, particles.inverse_mass, particles.inverse_inertia,
-               state.material, sim.gravity, state.force_electric, state.torque_electric,
-               copies["force_contact"], copies["torque_contact"], *totals, *frames,
-               contacts.reference, contacts.reference_quaternion, contact.rotation_reach,
-               contact.box, sim.periodic, results)
-        return list(copies.values()) + [wall_history, *totals, *frames, results]
 
-    for a, b in zip(one_pass(step_kernels.particle_pass_serial),
-                    one_pass(step_kernels.particle_pass_parallel)):
-        np.testing.assert_array_equal(a, b)
+def _assert_same_bits(a, b):
+    for x, y in zip(a, b, strict=True):
+        np.testing.assert_array_equal(x, y)
+
+
+def test_serial_and_parallel_kernels_give_the_same_bits():
+    stepper = _lattice_with_walls()
+    stepper.advance(20)
+    rotation, walls = stepper.particles.rotation, stepper.sim.wall_point
+    _assert_same_bits(_pair_outputs(stepper, contact_pairs.pair_forces_serial, rotation),
+                      _pair_outputs(stepper, contact_pairs.pair_forces_parallel, rotation))
+    _assert_same_bits(_pass_outputs(stepper, step_kernels.particle_pass_serial, walls),
+                      _pass_outputs(stepper, step_kernels.particle_pass_parallel, walls))
+
+
+def test_kernels_compiled_without_ellipsoids_or_walls_give_the_same_bits():
+    """Spheres without walls: the stages pass None for the rotation rows and the wall points,
+    and numba compiles the kernels without those paths. Serial and parallel, the pruned
+    kernels give the same bits; they agree with the full kernels to rounding (the compiled
+    code differs, and with it where LLVM fuses a multiply and an add)."""
+    data = lattice_case(CELLS, (5e-4, 5e-4, 5e-4), (0.98e-3, 0.98e-3, 0.98e-3))
+    state, sim = build(validate_case(data, "test"))
+    stepper = Stepper(state, sim)
+    stepper.evaluate_forces()
+    stepper.advance(20)
+    assert stepper.contact.spheres_only and len(sim.wall_point) == 0
+    assert (stepper.contact.status == 1).sum() > 0 and np.abs(state.omega_body).max() > 0
+    pruned = _pair_outputs(stepper, contact_pairs.pair_forces_serial, None)
+    _assert_same_bits(pruned, _pair_outputs(stepper, contact_pairs.pair_forces_parallel, None))
+    full = _pair_outputs(stepper, contact_pairs.pair_forces_serial, stepper.particles.rotation)
+    for x, y in zip(full, pruned, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * np.abs(x).max(initial=0.0))
+    pruned = _pass_outputs(stepper, step_kernels.particle_pass_serial, None)
+    _assert_same_bits(pruned, _pass_outputs(stepper, step_kernels.particle_pass_parallel, None))
+    full = _pass_outputs(stepper, step_kernels.particle_pass_serial, sim.wall_point)
+    for x, y in zip(full, pruned, strict=True):
+        np.testing.assert_allclose(x, y, rtol=1e-13, atol=1e-13 * np.abs(x).max(initial=0.0))
