@@ -183,29 +183,39 @@ def free_rotation(q, omega_body, inertia, h):
 # array arguments and a branch makes numba reference-count those arrays on every call, which
 # made the kick five times slower.
 @njit(cache=True, inline="always")
-def kick_values(h, v, w, r, f, t, inverse_mass, inverse_inertia, gravity):
-    """Half-kick of one particle: v += h (F/m + g); Omega += h (R(q) M) / I.
+def kick_translation(h, v, f, inverse_mass, gravity):
+    """Half-kick of one particle's velocity: v += h (F/m + g). v (m/s), f = F (N) and gravity
+    (m/s^2) as tuples, inverse_mass 1/kg, h s. Returns v."""
+    return (v[0] + h * (f[0] * inverse_mass + gravity[0]),
+            v[1] + h * (f[1] * inverse_mass + gravity[1]),
+            v[2] + h * (f[2] * inverse_mass + gravity[2]))
 
-    v (m/s), w = Omega (rad/s, particle frame), r = rows of R(q) (draft eq. 2.4, row-major
-    9-tuple), f = F (N) and t = M (N m) in the inertial frame, inverse_inertia
-    (1/(kg m^2), principal) and gravity (m/s^2) as tuples; inverse_mass 1/kg; h s.
-    Returns (v, w)."""
-    v = (v[0] + h * (f[0] * inverse_mass + gravity[0]),
-         v[1] + h * (f[1] * inverse_mass + gravity[1]),
-         v[2] + h * (f[2] * inverse_mass + gravity[2]))
+
+@njit(cache=True, inline="always")
+def kick_rotation(h, w, r, t, inverse_inertia):
+    """Half-kick of one particle's body rate: Omega += h (R(q) M) / I. w = Omega (rad/s,
+    particle frame), r = rows of R(q) (draft eq. 2.4, row-major 9-tuple), t = M (N m,
+    inertial frame), inverse_inertia (1/(kg m^2), principal) as tuples; h s. Returns w."""
     tx, ty, tz = t[0], t[1], t[2]
     if tx != 0.0 or ty != 0.0 or tz != 0.0:
         mx, my, mz = to_body_frame(r, (tx, ty, tz))
         w = (w[0] + h * mx * inverse_inertia[0], w[1] + h * my * inverse_inertia[1],
              w[2] + h * mz * inverse_inertia[2])
-    return v, w
+    return w
 
 
 @njit(cache=True, inline="always")
-def drift_values(h, x, v, q, w, inertia, inverse_inertia):
-    """Drift of one particle over h s: x += h v; (q, Omega) advanced by the free-rotation
-    splitting (exactly, for three or two equal moments). Tuples in (SI); returns (x, q, w)."""
-    x = (x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2])
+def kick_values(h, v, w, r, f, t, inverse_mass, inverse_inertia, gravity):
+    """Half-kick of one particle: v += h (F/m + g); Omega += h (R(q) M) / I (kick_translation,
+    kick_rotation). Returns (v, w)."""
+    return (kick_translation(h, v, f, inverse_mass, gravity),
+            kick_rotation(h, w, r, t, inverse_inertia))
+
+
+@njit(cache=True, inline="always")
+def drift_rotation(h, q, w, inertia, inverse_inertia):
+    """Torque-free rotation of one particle over h s: (q, Omega) advanced by the free-rotation
+    splitting (exactly, for three or two equal moments). Tuples in (SI); returns (q, w)."""
     if w[0] != 0.0 or w[1] != 0.0 or w[2] != 0.0:
         ix, iy, iz = inertia[0], inertia[1], inertia[2]
         if ix == iy and iy == iz:
@@ -219,7 +229,15 @@ def drift_values(h, x, v, q, w, inertia, inverse_inertia):
                                                     iy * w[1], iz * w[2], jx, jy, jz, h)
             q = (qx, qy, qz, qw)
             w = (px * jx, py * jy, pz * jz)
-    return x, q, w
+    return q, w
+
+
+@njit(cache=True, inline="always")
+def drift_values(h, x, v, q, w, inertia, inverse_inertia):
+    """Drift of one particle over h s: x += h v, and drift_rotation. Tuples in (SI); returns
+    (x, q, w)."""
+    q, w = drift_rotation(h, q, w, inertia, inverse_inertia)
+    return (x[0] + h * v[0], x[1] + h * v[1], x[2] + h * v[2]), q, w
 
 
 @njit(cache=True)

@@ -33,6 +33,8 @@ class ParticlePass:
         self.omega_inertial = np.empty((state.count, 3))
         self.total_force = state.force_contact + state.force_electric
         self.total_torque = state.torque_contact + state.torque_electric
+        self.wall_load = np.zeros((state.count if len(sim.wall_point) else 0, 6))
+        """Scratch of the pass: each particle's wall force (N) and torque (N m)."""
         self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
         self.totals = (0.0, 0.0, 0.0, 0.0)
         """The results of the last pass combined (kernels.step._pass_totals)."""
@@ -55,7 +57,7 @@ class ParticlePass:
             sim.wall_point if len(sim.wall_point) else None,
             sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
             sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
-            state.position, state.quaternion, state.velocity, state.omega_body,
+            self.wall_load, state.position, state.quaternion, state.velocity, state.omega_body,
             state.semi_axes, pairs.smallest, state.mass, state.inertia, self.inverse_mass,
             self.inverse_inertia, state.material, sim.gravity, state.force_electric,
             state.torque_electric, state.force_contact, state.torque_contact, self.total_force,

@@ -91,7 +91,7 @@ def _pass_outputs(stepper, kernel, wall_point):
            contacts.start_j, contact.second_force, contact.second_torque,
            wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
            contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
-           wall_history, copies["position"], copies["quaternion"], copies["velocity"],
+           wall_history, particles.wall_load.copy(), copies["position"], copies["quaternion"], copies["velocity"],
            copies["omega_body"], state.semi_axes, contact.smallest, state.mass,
            state.inertia, particles.inverse_mass, particles.inverse_inertia,
            state.material, sim.gravity, state.force_electric, state.torque_electric,
