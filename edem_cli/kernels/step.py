@@ -11,10 +11,10 @@ needs, per particle and with no coupling between particles,
 
 One pass does any run of these (flags gather, close, open), so that the close kick of one
 step and the open kick and drift of the next read each particle while it is in cache (a
-chunk of particles at a time). The two kicks stay two separate updates, so a fused pass gives
-the same bits as separate ones. The gathered
-forces go to memory (force_contact, torque_contact, total_force, total_torque) only in a
-pass without open, the last of an advance; within it the kicks take them from the gather.
+chunk of particles at a time). The two kicks stay two separate updates, so a fused pass
+gives the same bits as separate ones. The gathered forces go to memory (force_contact,
+torque_contact, total_force, total_torque) only in a pass without open, the last of an
+advance; within it the kicks take them from the gather.
 """
 
 import numpy as np
