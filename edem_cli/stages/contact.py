@@ -19,7 +19,7 @@ from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
 from edem_cli.kernels.hertz import tangential_damping_table
 from edem_cli.stages import PARALLEL_FROM
-from edem_cli.stages.detect import ContactList, rotation_reach
+from edem_cli.stages.detect import ContactList, rotation_reach, sphere_mask
 from edem_cli.state import ParticleState
 
 MAX_OVERLAP_FRACTION = 0.3
@@ -45,7 +45,7 @@ class ContactStage:
     def __init__(self, state: ParticleState, sim: Simulation):
         self.sim = sim
         self.bounding = state.semi_axes.max(axis=1)
-        self.is_sphere = state.semi_axes.min(axis=1) == self.bounding
+        self.is_sphere = sphere_mask(state.semi_axes)
         self.spheres_only = bool(self.is_sphere.all())
         """No ellipsoid: the pair kernel gets no rotation rows and compiles without that path."""
         self.smallest = state.semi_axes.min(axis=1)

@@ -104,7 +104,7 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     skin = SKIN_FRACTION * contacts.largest_bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
     pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic)
-    is_sphere = state.semi_axes.min(axis=1) == bounding
+    is_sphere = sphere_mask(state.semi_axes)
     if not is_sphere.all():
         pairs = pairs[within_skin_along_centre_line(pairs, state.position, state.quaternion,
                                                     state.semi_axes, is_sphere, skin, box,
@@ -129,11 +129,15 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     contacts.index()
 
 
+def sphere_mask(semi_axes: np.ndarray) -> np.ndarray:
+    """Per particle, whether its three semi-axes (N, 3) are equal."""
+    return semi_axes.min(axis=1) == semi_axes.max(axis=1)
+
+
 def rotation_reach(semi_axes: np.ndarray) -> np.ndarray:
     """Per particle, 2 a_max (m), the factor of the rotation chord in the motion bound
     (kernels.candidates); 0 for a sphere, which keeps its shape when it turns."""
-    largest = semi_axes.max(axis=1)
-    return np.where(semi_axes.min(axis=1) == largest, 0.0, 2.0 * largest)
+    return np.where(sphere_mask(semi_axes), 0.0, 2.0 * semi_axes.max(axis=1))
 
 
 def detect(state: ParticleState, sim: Simulation, contacts: ContactList,
