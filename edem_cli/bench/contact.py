@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -31,6 +30,7 @@ import time
 
 import numpy as np
 
+from edem_cli.bench.host import describe_host
 from edem_cli.bench.lattices import DT, MATERIAL, lattice_case
 from edem_cli.build import build
 from edem_cli.config import validate_case
@@ -180,8 +180,8 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     import numba
 
-    print(f"edem contact benchmark on {platform.processor() or platform.machine()}, "
-          f"{os.cpu_count()} cores, numba threads {numba.get_num_threads()}")
+    print(f"edem contact benchmark on {describe_host()}, numba threads "
+          f"{numba.get_num_threads()}")
     print(f"{'case':<4} {'N':>7} {'contacts':>9} {'M p-steps/s':>12} {'ns/contact':>11} "
           f"{'ns/p-step':>10} {'spread':>15}")
     rows = []

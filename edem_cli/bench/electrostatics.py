@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import resource
 import statistics
 import time
@@ -29,6 +28,7 @@ import time
 import numpy as np
 
 from edem_cli.bem import InducedCharge
+from edem_cli.bench.host import describe_host
 from edem_cli.kernels.quaternion import from_euler
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
@@ -118,8 +118,8 @@ def main() -> None:
     parser.add_argument("--backends", default="proxy", help="for case 2: proxy,fmm,direct")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(f"edem electrostatics benchmark on {platform.node()} ({os.cpu_count()} CPUs, "
-          f"numba threads {os.environ.get('NUMBA_NUM_THREADS', 'default')})")
+    print(f"edem electrostatics benchmark on {describe_host()}, numba threads "
+          f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}")
     cases = args.cases.split(",")
     if "1" in cases:
         case_point_charge(max(args.repeats, 5) * 4)
