@@ -20,7 +20,7 @@ bound is the displacement alone (rotation_reach = 0).
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from edem_cli.kernels.contact_pairs import half_width, minimum_image_component
 from edem_cli.kernels.quaternion import rotation_rows
@@ -33,16 +33,17 @@ def _separation(position, i, j, k, box_length, inverse_box, periodic):
     return minimum_image_component(d, box_length[k], inverse_box[k]) if periodic[k] else d
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def within_skin_along_centre_line(pairs, position, quaternion, semi_axes, is_sphere, skin,
                                   box_length, periodic):
     """Per candidate pair (P, 2) of the bounding-sphere search, whether it is kept: True for
     a sphere pair (the bounding test is then exact), else whether the gap along the centre
     line (module docstring) is below skin (m). Positions (N, 3) m, quaternions (N, 4), semi-axes
-    (N, 3) m, box (3,) and periodic (3,) for the minimum image. Returns (P,) bool."""
+    (N, 3) m, box (3,) and periodic (3,) for the minimum image. Returns (P,) bool; the pairs
+    are independent, so they run on all threads."""
     keep = np.ones(pairs.shape[0], dtype=np.bool_)
     inverse_box = (1.0 / box_length[0], 1.0 / box_length[1], 1.0 / box_length[2])
-    for p in range(pairs.shape[0]):
+    for p in prange(pairs.shape[0]):
         i, j = pairs[p, 0], pairs[p, 1]
         if is_sphere[i] and is_sphere[j]:
             continue

@@ -1,12 +1,15 @@
 """Cell-list search for pairs of bounding spheres that overlap (linear in N).
 
 Space is cut into cubic-ish cells of edge >= 2 max(radius) + pad; each particle is compared
-with the particles of its own and the 26 neighbouring cells. Periodic axes use the minimum
+with the later particles of its own cell and those of 13 of its 26 neighbouring cells (the
+half shell: each pair of neighbouring cells once). Periodic axes use the minimum
 image (the box must then be at least two cells wide along that axis, else one cell is used).
 """
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
+
+from edem_cli.kernels.contact_pairs import CHUNKS, RUNS
 
 
 @njit(cache=True)
@@ -68,77 +71,170 @@ def _cell_grid(position, box_min, box_length, periodic, cell_edge):
     return dims, cell_of, order, start
 
 
+@njit(cache=True, inline="always")
+def _neighbour_coordinate(c, offset, size, periodic):
+    """Cell coordinate c + offset along an axis of size cells, wrapped on a periodic axis;
+    -1 where there is none (outside an open axis, or an offset along an axis of one cell,
+    whose only cell is c itself)."""
+    if offset == 0:
+        return c
+    if size == 1:
+        return -1
+    k = c + offset
+    if periodic:
+        return k + size if k < 0 else (k - size if k >= size else k)
+    return k if 0 <= k < size else -1
+
+
 @njit(cache=True)
-def _scan(position, radius, pad, box_length, periodic, dims, cell_of, order, start, pairs,
-          store):
-    """Count (store False) or write (store True) the pairs i < j within reach. Scalar code:
-    no array is allocated per particle or per candidate."""
+def _forward_ranges(cell_index, dims, periodic, start, ranges):
+    """The members of the "forward" neighbours of a cell, as ranges of the cell-sorted
+    order into ranges (13, 2); returns how many. The forward offsets are the 13 of the 26
+    whose (dx, dy, dz) is lexicographically positive, so that every pair of neighbouring
+    cells is visited once, from one of the two (a periodic axis has at least 3 cells, so
+    +1 and -1 never reach the same cell; an axis of one cell has offset 0 only). Cells
+    consecutive in the flat order share a range."""
+    cell = (cell_index // (dims[1] * dims[2]), (cell_index // dims[2]) % dims[1],
+            cell_index % dims[2])
     count = 0
-    neighbour = np.empty(27, dtype=np.int64)
-    inverse_box = np.empty(3)
-    for k in range(3):
-        inverse_box[k] = 1.0 / box_length[k]
-    for i in range(position.shape[0]):
-        cell = (cell_of[i] // (dims[1] * dims[2]), (cell_of[i] // dims[2]) % dims[1],
-                cell_of[i] % dims[2])
-        n_neighbours = 0
-        for dx in range(-1, 2):
-            for dy in range(-1, 2):
-                for dz in range(-1, 2):
-                    shift = (dx, dy, dz)
-                    valid = True
-                    flat = 0
-                    for k in range(3):
-                        c = cell[k] + shift[k]
-                        if dims[k] == 1 and shift[k] != 0:
-                            valid = False
-                        elif periodic[k]:
-                            c %= dims[k]
-                        elif c < 0 or c >= dims[k]:
-                            valid = False
-                        flat = flat * dims[k] + c
-                    if valid:
-                        neighbour[n_neighbours] = flat
-                        n_neighbours += 1
-        xi, yi, zi, ri = position[i, 0], position[i, 1], position[i, 2], radius[i]
-        for m in range(n_neighbours):
-            cell_index = neighbour[m]
-            for s in range(start[cell_index], start[cell_index + 1]):
-                j = order[s]
-                if j <= i:
+    for dx in range(0, 2):
+        x = _neighbour_coordinate(cell[0], dx, dims[0], periodic[0])
+        if x < 0:
+            continue
+        for dy in range(-1 if dx > 0 else 0, 2):
+            y = _neighbour_coordinate(cell[1], dy, dims[1], periodic[1])
+            if y < 0:
+                continue
+            for dz in range(-1 if (dx > 0 or dy > 0) else 1, 2):
+                z = _neighbour_coordinate(cell[2], dz, dims[2], periodic[2])
+                if z < 0:
                     continue
-                d0 = position[j, 0] - xi
-                d1 = position[j, 1] - yi
-                d2 = position[j, 2] - zi
-                if periodic[0]:
-                    d0 -= box_length[0] * np.floor(d0 * inverse_box[0] + 0.5)
-                if periodic[1]:
-                    d1 -= box_length[1] * np.floor(d1 * inverse_box[1] + 0.5)
-                if periodic[2]:
-                    d2 -= box_length[2] * np.floor(d2 * inverse_box[2] + 0.5)
-                reach = ri + radius[j] + pad
-                if d0 * d0 + d1 * d1 + d2 * d2 < reach * reach:
-                    if store:
-                        pairs[count, 0] = i
-                        pairs[count, 1] = j
+                flat = (x * dims[1] + y) * dims[2] + z
+                if count > 0 and ranges[count - 1, 1] == start[flat]:
+                    ranges[count - 1, 1] = start[flat + 1]
+                else:
+                    ranges[count, 0] = start[flat]
+                    ranges[count, 1] = start[flat + 1]
                     count += 1
     return count
 
 
 @njit(cache=True)
-def sphere_pairs(position, radius, pad, box_min, box_length, periodic):
-    """Pairs (P, 2), i < j, of spheres with |r_j - r_i| < r_i + r_j + pad, in order of i then
-    of cell. position (N, 3) m; radius (N,) m; box_min, box_length (3,) m (used on periodic
-    axes only); periodic (3,) bool."""
+def _scan_chunks(first, last, sorted_position, sorted_radius, pad, box_length, periodic,
+                 dims, sorted_cell, order, start, offset, pairs, store):
+    """Count (store False) or write (store True) the pairs within reach found from the
+    particles at places first..last-1 (chunks of CHUNKS) of the cell-sorted order: with the
+    later members of their own cell and the members of the forward cells (_forward_ranges),
+    so each pair once. Counting sets offset[s + 1] to the count of place s; writing puts its
+    pairs (lower index first) at rows offset[s].. of pairs (P, 2). sorted_position,
+    sorted_radius, sorted_cell: position, radius, cell in the cell-sorted order; order maps
+    a place to its particle index.
+
+    Non-periodic axes come with inverse length 0, so the minimum image d - L floor(d/L + 1/2)
+    leaves them as they are, and no candidate takes a branch before its outcome."""
+    n = sorted_position.shape[0]
+    ranges = np.empty((13, 2), dtype=np.int64)
+    inverse_box = (1.0 / box_length[0] if periodic[0] else 0.0,
+                   1.0 / box_length[1] if periodic[1] else 0.0,
+                   1.0 / box_length[2] if periodic[2] else 0.0)
+    for c in range(first, last):
+        current = -1
+        n_ranges = 0
+        for place in range(c * n // CHUNKS, (c + 1) * n // CHUNKS):
+            cell = sorted_cell[place]
+            if cell != current:
+                # Particles come in cell order: the ranges change only with the cell.
+                n_ranges = _forward_ranges(cell, dims, periodic, start, ranges)
+                current = cell
+            i = order[place]
+            xi, yi, zi = sorted_position[place, 0], sorted_position[place, 1], \
+                sorted_position[place, 2]
+            ri = sorted_radius[place] + pad
+            row = offset[place] if store else 0
+            count = 0
+            for m in range(-1, n_ranges):
+                lo, hi = (place + 1, start[cell + 1]) if m < 0 else (ranges[m, 0], ranges[m, 1])
+                for s in range(lo, hi):
+                    d0 = sorted_position[s, 0] - xi
+                    d1 = sorted_position[s, 1] - yi
+                    d2 = sorted_position[s, 2] - zi
+                    d0 -= box_length[0] * np.floor(d0 * inverse_box[0] + 0.5)
+                    d1 -= box_length[1] * np.floor(d1 * inverse_box[1] + 0.5)
+                    d2 -= box_length[2] * np.floor(d2 * inverse_box[2] + 0.5)
+                    reach = ri + sorted_radius[s]
+                    if store:
+                        if d0 * d0 + d1 * d1 + d2 * d2 < reach * reach:
+                            j = order[s]
+                            pairs[row + count, 0] = min(i, j)
+                            pairs[row + count, 1] = max(i, j)
+                            count += 1
+                    else:
+                        count += d0 * d0 + d1 * d1 + d2 * d2 < reach * reach
+            if not store:
+                offset[place + 1] = count
+
+
+@njit(cache=True, parallel=True)
+def _scan_parallel(*args):
+    """_scan_chunks over the CHUNKS chunks, in RUNS runs of contiguous chunks over the
+    threads (each place's rows are fixed by offset, so any thread count writes the same)."""
+    for t in prange(RUNS):
+        _scan_chunks(t * CHUNKS // RUNS, (t + 1) * CHUNKS // RUNS, *args)
+
+
+@njit(cache=True)
+def _scan_serial(*args):
+    """_scan_chunks over the CHUNKS chunks, one thread."""
+    _scan_chunks(0, CHUNKS, *args)
+
+
+@njit(cache=True)
+def _sorted(pairs, n):
+    """The pairs (P, 2) with first < second, sorted by (first, second): a counting sort by
+    the first member (N buckets), then an insertion sort within each bucket (a particle has
+    a handful of partners)."""
+    begin = np.zeros(n + 1, dtype=np.int64)
+    for p in range(pairs.shape[0]):
+        begin[pairs[p, 0] + 1] += 1
+    for i in range(n):
+        begin[i + 1] += begin[i]
+    fill = begin[:-1].copy()
+    out = np.empty_like(pairs)
+    for p in range(pairs.shape[0]):
+        i = pairs[p, 0]
+        out[fill[i], 0] = i
+        out[fill[i], 1] = pairs[p, 1]
+        fill[i] += 1
+    for i in range(n):
+        for a in range(begin[i] + 1, begin[i + 1]):
+            j = out[a, 1]
+            b = a - 1
+            while b >= begin[i] and out[b, 1] > j:
+                out[b + 1, 1] = out[b, 1]
+                b -= 1
+            out[b + 1, 1] = j
+    return out
+
+
+def sphere_pairs(position, radius, pad, box_min, box_length, periodic, parallel=False):
+    """Pairs (P, 2), i < j, of spheres with |r_j - r_i| < r_i + r_j + pad, sorted by (i, j).
+    position (N, 3) m; radius (N,) m; box_min, box_length (3,) m (used on periodic axes
+    only); periodic (3,) bool; parallel: scan on all threads (the same result as on one).
+    Two scans over the particles in cell order, one to count the pairs each finds and one to
+    write them at the offsets the counts give; then the sort."""
     n = position.shape[0]
-    empty = np.empty((0, 2), dtype=np.int64)
     if n < 2:
-        return empty
+        return np.empty((0, 2), dtype=np.int64)
     cell_edge = 2.0 * radius.max() + pad
     dims, cell_of, order, start = _cell_grid(position, box_min, box_length, periodic,
                                              cell_edge)
-    total = _scan(position, radius, pad, box_length, periodic, dims, cell_of, order, start,
-                  empty, False)
-    pairs = np.empty((total, 2), dtype=np.int64)
-    _scan(position, radius, pad, box_length, periodic, dims, cell_of, order, start, pairs, True)
-    return pairs
+    scan = _scan_parallel if parallel else _scan_serial
+    offset = np.zeros(n + 1, dtype=np.int64)
+    arguments = (np.ascontiguousarray(position[order]), np.ascontiguousarray(radius[order]),
+                 float(pad), np.asarray(box_length, dtype=np.float64), periodic, dims,
+                 np.ascontiguousarray(cell_of[order]), order, start, offset)
+    scan(*arguments, np.empty((0, 2), dtype=np.int64), False)
+    np.cumsum(offset, out=offset)
+    pairs = np.empty((offset[-1], 2), dtype=np.int64)
+    scan(*arguments, pairs, True)
+    return _sorted(pairs, n)

@@ -8,7 +8,7 @@ with an ellipsoid that are at least `skin` apart along their centre line
 plus, for an ellipsoid, the chord its rotation sweeps) exceeds skin/2 since the last build,
 so any pair that can touch is in it. Pairs are sorted by (i, j); a rebuild carries each
 surviving pair's history (level-surface parameters tau1, tau2 for warm starts, tangential
-spring xi) over by key. The exact separation test and the contact geometry run per pair in
+spring xi) over by a merge of the two sorted lists (kernels.pair_list). The exact separation test and the contact geometry run per pair in
 the contact stage's kernel, which shares one root solve between them
 (kernels.ellipsoid_pair).
 """
@@ -22,6 +22,8 @@ import numpy as np
 from edem_cli.build import Simulation
 from edem_cli.kernels.candidates import max_motion_squared, within_skin_along_centre_line
 from edem_cli.kernels.cells import sphere_pairs
+from edem_cli.kernels.pair_list import carried_over, csr_views
+from edem_cli.stages import PARALLEL_FROM
 from edem_cli.state import ParticleState
 
 SKIN_FRACTION = 0.1
@@ -62,13 +64,8 @@ class ContactList:
 
     def index(self) -> None:
         """Build the CSR views of the pair list."""
-        n = self.reference.shape[0]
-        self.start_i = np.searchsorted(self.pairs[:, 0], np.arange(n + 1)).astype(np.int64)
-        self.order_j = np.argsort(self.pairs[:, 1], kind="stable").astype(np.int64)
-        self.start_j = np.searchsorted(self.pairs[self.order_j, 1],
-                                       np.arange(n + 1)).astype(np.int64)
-        self.slot_j = np.empty(len(self.pairs), dtype=np.int64)
-        self.slot_j[self.order_j] = np.arange(len(self.pairs), dtype=np.int64)
+        self.start_i, self.order_j, self.start_j, self.slot_j = csr_views(
+            self.pairs, self.reference.shape[0])
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What a checkpoint must hold to continue bit for bit."""
@@ -103,26 +100,17 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     bounding = state.semi_axes.max(axis=1)
     skin = SKIN_FRACTION * contacts.largest_bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
-    pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic)
+    pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic,
+                         parallel=state.count >= PARALLEL_FROM)
     is_sphere = sphere_mask(state.semi_axes)
     if not is_sphere.all():
         pairs = pairs[within_skin_along_centre_line(pairs, state.position, state.quaternion,
                                                     state.semi_axes, is_sphere, skin, box,
                                                     sim.periodic)]
-    n = state.count
-    keys = pairs[:, 0] * n + pairs[:, 1]
-    order = np.argsort(keys, kind="stable")
-    pairs, keys = pairs[order], keys[order]
-    old_keys = contacts.pairs[:, 0] * n + contacts.pairs[:, 1]
-    where = np.searchsorted(old_keys, keys)
-    found = where < len(old_keys)
-    found[found] = old_keys[where[found]] == keys[found]
-    tau1, tau2 = np.zeros(len(pairs)), np.zeros(len(pairs))
-    history = np.zeros((len(pairs), 3))
-    tau1[found] = contacts.tau1[where[found]]
-    tau2[found] = contacts.tau2[where[found]]
-    history[found] = contacts.history[where[found]]
-    contacts.pairs, contacts.tau1, contacts.tau2, contacts.history = pairs, tau1, tau2, history
+    # Both lists are sorted by (i, j): sphere_pairs sorts, and the filter keeps the order.
+    contacts.tau1, contacts.tau2, contacts.history = carried_over(
+        pairs, contacts.pairs, contacts.tau1, contacts.tau2, contacts.history)
+    contacts.pairs = pairs
     contacts.reference = state.position.copy()
     contacts.reference_quaternion = state.quaternion.copy()
     contacts.rebuilds += 1

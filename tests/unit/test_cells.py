@@ -20,11 +20,14 @@ def brute_force_pairs(position, radius, pad, box_length, periodic):
     return sorted(zip(*map(np.ndarray.tolist, np.nonzero(hit))))
 
 
-def cell_pairs(position, radius, pad, box_min, box_length, periodic):
-    pairs = sphere_pairs(position, radius, pad, box_min, box_length, periodic)
+def cell_pairs(position, radius, pad, box_min, box_length, periodic, parallel=False):
+    """sphere_pairs as a list, checked to be sorted by (i, j) with i < j and no repeats."""
+    pairs = sphere_pairs(position, radius, pad, box_min, box_length, periodic, parallel)
     assert pairs.ndim == 2 and pairs.shape[1] == 2
-    assert np.all(pairs[:, 0] < pairs[:, 1]) if len(pairs) else True
-    return sorted(map(tuple, pairs.tolist()))
+    listed = list(map(tuple, pairs.tolist()))
+    assert all(i < j for i, j in listed)
+    assert all(a < b for a, b in zip(listed, listed[1:])), "not sorted, or a pair twice"
+    return listed
 
 
 PERIODIC_FLAGS = [(False, False, False), (True, True, True), (True, False, False),
@@ -143,6 +146,25 @@ def test_sphere_pairs_no_duplicates_all_periodic_elongated_box():
     listed = list(map(tuple, pairs.tolist()))
     assert set(listed) == set(expected)  # the right pairs are found ...
     assert len(listed) == len(set(listed)), "duplicate pairs"  # ... but some of them twice
+
+
+@pytest.mark.parametrize("periodic", [(True, True, True), (False, False, False),
+                                      (True, False, True)])
+def test_sphere_pairs_parallel_equals_serial_and_brute_force(periodic):
+    """Enough particles for the parallel scan of the pipeline (which runs it from 512), in
+    a dense packing like a pour's: the same array on all threads as on one."""
+    rng = np.random.default_rng(5)
+    n = 1500
+    box_min, box_length = np.array([0.0, -2.0, 1.0]), np.array([6.0, 5.0, 5.0])
+    periodic = np.array(periodic)
+    position = box_min + box_length * rng.random((n, 3))
+    radius = rng.uniform(0.2, 0.45, n)
+    serial = sphere_pairs(position, radius, 0.05, box_min, box_length, periodic)
+    parallel = sphere_pairs(position, radius, 0.05, box_min, box_length, periodic, True)
+    assert np.array_equal(serial, parallel)
+    got = cell_pairs(position, radius, 0.05, box_min, box_length, periodic, True)
+    assert got == brute_force_pairs(position, radius, 0.05, box_length, periodic)
+    assert len(got) > 3 * n
 
 
 def test_minimum_image():
