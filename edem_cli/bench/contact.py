@@ -14,7 +14,7 @@ Each timing runs the real Stepper (detect -> contact -> electrostatics -> integr
 default output_every = 100, one advance of 100 steps); the median of `repeats` timings is
 reported with its spread. The machine is
 shared, so compare figures from one invocation. Where Debian's `liggghts` is installed, case
-(a) also runs in it and the ratio is printed.
+(a) also runs in it, in rounds alternating with edem, and the median ratio is printed.
 """
 
 from __future__ import annotations
@@ -203,15 +203,38 @@ def main(argv: list[str] | None = None) -> None:
                   f"{row['ns_per_particle_step']:>10.1f} "
                   f"{row['min_s']:.3f}-{row['max_s']:.3f} s", flush=True)
     if "a" in cases:
-        mine = next(r for r in rows if r["case"] == "a")["particle_steps_per_s"]
-        for ranks in (1, 2):
-            peer = liggghts_spheres(20, args.steps, ranks)
-            if peer is None:
-                print(f"LIGGGHTS on {ranks} rank(s) not available (Debian packages liggghts "
-                      "and, for 2 ranks, openmpi-bin): no side-by-side run")
-            else:
-                print(f"LIGGGHTS (a) at 8000 on {ranks} rank(s): {peer / 1e6:.3f} M p-steps/s; "
-                      f"edem/LIGGGHTS = {mine / peer:.2f}")
+        compare_with_liggghts(_stepper(lattice_case(20, *SPHERE)), args.steps, args.repeats)
+
+
+def compare_with_liggghts(stepper: Stepper, steps: int, repeats: int) -> None:
+    """Case (a) at 8,000 particles in edem and in LIGGGHTS on 1 and 2 ranks, in rounds of
+    one edem advance then one LIGGGHTS run per rank count, so that each ratio compares
+    timings taken seconds apart: on a shared machine the speed drifts by tens of percent
+    within minutes. Prints the median rate of each and the median of the per-round ratios."""
+    available = {ranks: liggghts_spheres(20, 1, ranks) is not None for ranks in (1, 2)}
+    for ranks, found in available.items():
+        if not found:
+            print(f"LIGGGHTS on {ranks} rank(s) not available (Debian packages liggghts "
+                  "and, for 2 ranks, openmpi-bin): no side-by-side run")
+    ranks_run = [ranks for ranks, found in available.items() if found]
+    if not ranks_run:
+        return
+    mine, peers = [], {ranks: [] for ranks in ranks_run}
+    for _ in range(repeats):
+        # Warm caches and threads again after the other program ran, as time_stepper does.
+        stepper.advance(10)
+        start = time.perf_counter()
+        stepper.advance(steps)
+        mine.append(stepper.state.count * steps / (time.perf_counter() - start))
+        for ranks in ranks_run:
+            peers[ranks].append(liggghts_spheres(20, steps, ranks) or np.nan)
+    for ranks, rates in peers.items():
+        ratios = [m / p for m, p in zip(mine, rates)]
+        print(f"LIGGGHTS (a) at 8000 on {ranks} rank(s): {np.nanmedian(rates) / 1e6:.3f} M "
+              f"p-steps/s, edem {statistics.median(mine) / 1e6:.3f} M in the same rounds; "
+              f"edem/LIGGGHTS = {np.nanmedian(ratios):.2f} (rounds {np.nanmin(ratios):.2f}-"
+              f"{np.nanmax(ratios):.2f})")
+
 
 if __name__ == "__main__":
     main()
