@@ -2,8 +2,9 @@
 
 Space is cut into cubic-ish cells of edge >= 2 max(radius) + pad; each particle is compared
 with the later particles of its own cell and those of 13 of its 26 neighbouring cells (the
-half shell: each pair of neighbouring cells once). Periodic axes use the minimum
-image (the box must then be at least two cells wide along that axis, else one cell is used).
+half shell: each pair of neighbouring cells once). Periodic axes use the minimum image
+(with at least three cells along such an axis, else one: with two, the neighbours on either
+side would be the same cell).
 """
 
 import numpy as np

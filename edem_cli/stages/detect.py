@@ -8,9 +8,9 @@ with an ellipsoid that are at least `skin` apart along their centre line
 plus, for an ellipsoid, the chord its rotation sweeps) exceeds skin/2 since the last build,
 so any pair that can touch is in it. Pairs are sorted by (i, j); a rebuild carries each
 surviving pair's history (level-surface parameters tau1, tau2 for warm starts, tangential
-spring xi) over by a merge of the two sorted lists (kernels.pair_list). The exact separation test and the contact geometry run per pair in
-the contact stage's kernel, which shares one root solve between them
-(kernels.ellipsoid_pair).
+spring xi) over by a merge of the two sorted lists (kernels.pair_list). The exact
+separation test and the contact geometry run per pair in the contact stage's kernel, which
+shares one root solve between them (kernels.ellipsoid_pair).
 """
 
 from __future__ import annotations
