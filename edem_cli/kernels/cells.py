@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS
+from edem_cli.kernels.pair_list import bucket_order
 
 
 @njit(cache=True)
@@ -192,20 +193,13 @@ def _scan_serial(*args):
 @njit(cache=True)
 def _sorted(pairs, n):
     """The pairs (P, 2) with first < second, sorted by (first, second): a counting sort by
-    the first member (N buckets), then an insertion sort within each bucket (a particle has
-    a handful of partners)."""
-    begin = np.zeros(n + 1, dtype=np.int64)
-    for p in range(pairs.shape[0]):
-        begin[pairs[p, 0] + 1] += 1
-    for i in range(n):
-        begin[i + 1] += begin[i]
-    fill = begin[:-1].copy()
+    the first member (pair_list.bucket_order), then an insertion sort within each bucket (a
+    particle has a handful of partners)."""
+    begin, order, _ = bucket_order(pairs, 0, n)
     out = np.empty_like(pairs)
-    for p in range(pairs.shape[0]):
-        i = pairs[p, 0]
-        out[fill[i], 0] = i
-        out[fill[i], 1] = pairs[p, 1]
-        fill[i] += 1
+    for k in range(pairs.shape[0]):
+        out[k, 0] = pairs[order[k], 0]
+        out[k, 1] = pairs[order[k], 1]
     for i in range(n):
         for a in range(begin[i] + 1, begin[i + 1]):
             j = out[a, 1]

@@ -27,27 +27,35 @@ def carried_over(pairs, old_pairs, old_tau1, old_tau2, old_history):
 
 
 @njit(cache=True)
+def bucket_order(pairs, column, particles):
+    """A stable counting sort of the pairs (P, 2) by one member (column 0 or 1), whose
+    values are particle indices below `particles`: start (N + 1,), the pairs with member n
+    are order[start[n]]..order[start[n + 1] - 1], in list order; order (P,); place (P,),
+    pair p's place in order."""
+    count = pairs.shape[0]
+    start = np.zeros(particles + 1, dtype=np.int64)
+    for p in range(count):
+        start[pairs[p, column] + 1] += 1
+    for n in range(particles):
+        start[n + 1] += start[n]
+    fill = start[:-1].copy()
+    order = np.empty(count, dtype=np.int64)
+    place = np.empty(count, dtype=np.int64)
+    for p in range(count):
+        n = pairs[p, column]
+        order[fill[n]] = p
+        place[p] = fill[n]
+        fill[n] += 1
+    return start, order, place
+
+
+@njit(cache=True)
 def csr_views(pairs, particles):
     """The per-particle views of pairs (P, 2) sorted by (i, j), for `particles` particles:
     start_i (N + 1,), particle n's pairs as first member are start_i[n]..start_i[n + 1] - 1;
-    order_j (P,), the pairs in order of their second member, in list order for each (a stable
-    counting sort); start_j (N + 1,) delimits them per particle; slot_j (P,), pair p's place
+    order_j (P,), the pairs in order of their second member, in list order for each
+    (bucket_order); start_j (N + 1,) delimits them per particle; slot_j (P,), pair p's place
     in order_j."""
-    count = pairs.shape[0]
-    start_i = np.zeros(particles + 1, dtype=np.int64)
-    start_j = np.zeros(particles + 1, dtype=np.int64)
-    for p in range(count):
-        start_i[pairs[p, 0] + 1] += 1
-        start_j[pairs[p, 1] + 1] += 1
-    for n in range(particles):
-        start_i[n + 1] += start_i[n]
-        start_j[n + 1] += start_j[n]
-    fill = start_j[:-1].copy()
-    order_j = np.empty(count, dtype=np.int64)
-    slot_j = np.empty(count, dtype=np.int64)
-    for p in range(count):
-        j = pairs[p, 1]
-        order_j[fill[j]] = p
-        slot_j[p] = fill[j]
-        fill[j] += 1
+    start_i = bucket_order(pairs, 0, particles)[0]
+    start_j, order_j, slot_j = bucket_order(pairs, 1, particles)
     return start_i, order_j, start_j, slot_j
