@@ -184,26 +184,25 @@ def main(argv: list[str] | None = None) -> None:
           f"{numba.get_num_threads()}")
     print(f"{'case':<4} {'N':>7} {'contacts':>9} {'M p-steps/s':>12} {'ns/contact':>11} "
           f"{'ns/p-step':>10} {'spread':>15}")
-    rows = []
     cases = args.cases.split(",")
+    spheres = None
     for label in cases:
         sizes = [20, 40] if (args.large and label in ("a", "b")) else [20]
         for cells in sizes:
             if label == "a":
                 stepper = _stepper(lattice_case(cells, *SPHERE))
+                spheres = stepper if cells == 20 else spheres
             elif label == "b":
                 stepper = _stepper(lattice_case(cells, *ELLIPSOID))
             else:
                 stepper = dense_gas(cells**3)
             row = time_stepper(stepper, args.steps, args.repeats)
-            row["case"] = label
-            rows.append(row)
             print(f"{label:<4} {row['particles']:>7} {row['contacts']:>9.0f} "
                   f"{row['particle_steps_per_s'] / 1e6:>12.3f} {row['ns_per_contact']:>11.1f} "
                   f"{row['ns_per_particle_step']:>10.1f} "
                   f"{row['min_s']:.3f}-{row['max_s']:.3f} s", flush=True)
-    if "a" in cases:
-        compare_with_liggghts(_stepper(lattice_case(20, *SPHERE)), args.steps, args.repeats)
+    if spheres is not None:
+        compare_with_liggghts(spheres, args.steps, args.repeats)
 
 
 def compare_with_liggghts(stepper: Stepper, steps: int, repeats: int) -> None:

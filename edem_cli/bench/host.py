@@ -22,11 +22,11 @@ def processor_from_cpuinfo(text: str) -> str | None:
     name = fields.get("model name")
     if not name:
         return None
-    details = [f"family {fields['cpu family']} model {fields['model']}"
-               if "cpu family" in fields and "model" in fields else None]
+    details = []
+    if "cpu family" in fields and "model" in fields:
+        details.append(f"family {fields['cpu family']} model {fields['model']}")
     if "cpu MHz" in fields:
         details.append(f"{float(fields['cpu MHz']):.0f} MHz")
-    details = [d for d in details if d]
     return f"{name} ({', '.join(details)})" if details else name
 
 
