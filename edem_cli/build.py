@@ -72,8 +72,14 @@ def random_rotations(rng: np.random.Generator, count: int) -> np.ndarray:
     """`count` rotations uniform on SO(3) (Shoemake 1992), as (count, 4) (x, y, z, w)."""
     u1, u2, u3 = rng.random((3, count))
     a, b = np.sqrt(1.0 - u1), np.sqrt(u1)
-    return np.column_stack((a * np.sin(2 * np.pi * u2), a * np.cos(2 * np.pi * u2),
-                            b * np.sin(2 * np.pi * u3), b * np.cos(2 * np.pi * u3)))
+    return np.column_stack(
+        (
+            a * np.sin(2 * np.pi * u2),
+            a * np.cos(2 * np.pi * u2),
+            b * np.sin(2 * np.pi * u3),
+            b * np.cos(2 * np.pi * u3),
+        )
+    )
 
 
 def unit_vector(values) -> np.ndarray:
@@ -96,16 +102,22 @@ def _explicit_particles(case: Case, material_index: dict[str, int]) -> dict[str,
         "semi_axes": np.array([p.semi_axes for p in particles], dtype=float).reshape(-1, 3),
         "position": np.array([p.position for p in particles], dtype=float).reshape(-1, 3),
         "velocity": np.array([p.velocity for p in particles], dtype=float).reshape(-1, 3),
-        "angular_velocity": np.array([p.angular_velocity for p in particles],
-                                     dtype=float).reshape(-1, 3),
+        "angular_velocity": np.array([p.angular_velocity for p in particles], dtype=float).reshape(
+            -1, 3
+        ),
         "quaternion": quaternion,
         "charge": np.array([p.charge for p in particles], dtype=float),
         "material": np.array([material_index[p.material] for p in particles], dtype=np.int64),
     }
 
 
-def _population(case: Case, index: int, material_index: dict[str, int],
-                fixed_position: np.ndarray, fixed_radius: np.ndarray) -> dict[str, np.ndarray]:
+def _population(
+    case: Case,
+    index: int,
+    material_index: dict[str, int],
+    fixed_position: np.ndarray,
+    fixed_radius: np.ndarray,
+) -> dict[str, np.ndarray]:
     pop = case.population[index]
     key = f"population[{index}]"
     rng = np.random.default_rng(pop.seed)
@@ -113,15 +125,19 @@ def _population(case: Case, index: int, material_index: dict[str, int],
     aspect = _sample(pop.aspect_ratio, rng, pop.count)
     flatness = _sample(pop.flatness, rng, pop.count)
     charge = _sample(pop.charge, rng, pop.count)
-    for name, values, lowest, strict in (("radius", radius, 0.0, True),
-                                         ("aspect_ratio", aspect, 1.0, False),
-                                         ("flatness", flatness, 1.0, False)):
+    for name, values, lowest, strict in (
+        ("radius", radius, 0.0, True),
+        ("aspect_ratio", aspect, 1.0, False),
+        ("flatness", flatness, 1.0, False),
+    ):
         bad = values <= lowest if strict else values < lowest
         if bad.any():
             relation = ">" if strict else ">="
-            raise CaseError(f"{key}.{name}: the distribution drew {int(bad.sum())} value(s) "
-                            f"such as {values[bad][0]:.6g}; every draw must be {relation} "
-                            f"{lowest:g}. Narrow the distribution.")
+            raise CaseError(
+                f"{key}.{name}: the distribution drew {int(bad.sum())} value(s) "
+                f"such as {values[bad][0]:.6g}; every draw must be {relation} "
+                f"{lowest:g}. Narrow the distribution."
+            )
     b = radius * (flatness / aspect) ** (1.0 / 3.0)
     semi_axes = np.column_stack((aspect * b, b, b / flatness))
     if pop.orientation == "random":
@@ -131,25 +147,31 @@ def _population(case: Case, index: int, material_index: dict[str, int],
     bounding = semi_axes.max(axis=1)
     lo, hi = np.asarray(pop.region.min, float), np.asarray(pop.region.max, float)
     placement_seed = int(rng.integers(0, 2**31 - 1))
-    position, placed = place_spheres(bounding, lo, hi, fixed_position, fixed_radius,
-                                     pop.max_attempts, placement_seed)
+    position, placed = place_spheres(
+        bounding, lo, hi, fixed_position, fixed_radius, pop.max_attempts, placement_seed
+    )
     if placed < pop.count:
         raise CaseError(
             f"{key}: placed only {placed} of {pop.count} particles without overlap inside "
             f"{key}.region (min {list(pop.region.min)}, max {list(pop.region.max)}); particle "
             f"{placed} (bounding radius {bounding[placed]:.4g} m) found no free spot in "
             f"{pop.max_attempts} tries. Enlarge the region, lower count or radius, or raise "
-            f"{key}.max_attempts.")
+            f"{key}.max_attempts."
+        )
     return {
-        "semi_axes": semi_axes, "position": position,
+        "semi_axes": semi_axes,
+        "position": position,
         "velocity": np.tile(np.asarray(pop.velocity, float), (pop.count, 1)),
-        "angular_velocity": np.zeros((pop.count, 3)), "quaternion": quaternion,
-        "charge": charge, "material": np.full(pop.count, material_index[pop.material]),
+        "angular_velocity": np.zeros((pop.count, 3)),
+        "quaternion": quaternion,
+        "charge": charge,
+        "material": np.full(pop.count, material_index[pop.material]),
     }
 
 
-def _check_domain(case: Case, position: np.ndarray, bounding: np.ndarray,
-                  labels: list[str]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _check_domain(
+    case: Case, position: np.ndarray, bounding: np.ndarray, labels: list[str]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     if case.domain is None:
         return np.zeros(3), np.full(3, np.inf), np.zeros(3, dtype=bool)
     lo = np.asarray(case.domain.min, float)
@@ -158,16 +180,20 @@ def _check_domain(case: Case, position: np.ndarray, bounding: np.ndarray,
     outside = ((position < lo) | (position > lo + length)).any(axis=1)
     if outside.any():
         first = int(np.argmax(outside))
-        raise CaseError(f"{labels[first]}.position = {position[first].tolist()} lies outside "
-                        f"the domain box (min {list(case.domain.min)}, max "
-                        f"{list(case.domain.max)}); every particle must start inside it.")
+        raise CaseError(
+            f"{labels[first]}.position = {position[first].tolist()} lies outside "
+            f"the domain box (min {list(case.domain.min)}, max "
+            f"{list(case.domain.max)}); every particle must start inside it."
+        )
     reach = 4.0 * bounding.max() if bounding.size else 0.0
     narrow = periodic & (length <= reach)
     if narrow.any():
         axis = "xyz"[int(np.argmax(narrow))]
-        raise CaseError(f"domain: the periodic box is {length[narrow][0]:.4g} m along {axis}, "
-                        f"but must exceed twice the largest particle diameter ({reach:.4g} m) "
-                        "for the minimum-image convention; enlarge domain.min/max.")
+        raise CaseError(
+            f"domain: the periodic box is {length[narrow][0]:.4g} m along {axis}, "
+            f"but must exceed twice the largest particle diameter ({reach:.4g} m) "
+            "for the minimum-image convention; enlarge domain.min/max."
+        )
     return lo, length, periodic
 
 
@@ -186,30 +212,36 @@ def _check_initial_overlaps(state: ParticleState, sim_box: tuple, labels: list[s
     if len(pairs) == 0:
         return
     separation = state.position[pairs[:, 1]] - state.position[pairs[:, 0]]
-    separation -= np.where(periodic, finite_length, 0.0) * np.round(
-        separation / finite_length)
+    separation -= np.where(periodic, finite_length, 0.0) * np.round(separation / finite_length)
     hits = pairs[overlapping_pairs(pairs, separation, state.semi_axes, state.quaternion)]
     if len(hits):
-        listed = "; ".join(f"{labels[i]} and {labels[j]}" for i, j in
-                           hits[:MAX_LISTED_OVERLAPS])
-        more = f" (and {len(hits) - MAX_LISTED_OVERLAPS} more pairs)" if len(
-            hits) > MAX_LISTED_OVERLAPS else ""
-        raise CaseError(f"initial overlap: {listed}{more} overlap at the start. Move them apart, "
-                        "or set contact.allow_initial_overlap = true to start from an "
-                        "overlapping packing.")
+        listed = "; ".join(f"{labels[i]} and {labels[j]}" for i, j in hits[:MAX_LISTED_OVERLAPS])
+        more = (
+            f" (and {len(hits) - MAX_LISTED_OVERLAPS} more pairs)"
+            if len(hits) > MAX_LISTED_OVERLAPS
+            else ""
+        )
+        raise CaseError(
+            f"initial overlap: {listed}{more} overlap at the start. Move them apart, "
+            "or set contact.allow_initial_overlap = true to start from an "
+            "overlapping packing."
+        )
 
 
 def _check_walls(state: ParticleState, walls: tuple, labels: list[str]) -> None:
     points, normals, _ = walls
     for w in range(points.shape[0]):
-        depth = wall_penetration(state.semi_axes, state.quaternion, state.position, points[w],
-                                 normals[w])
+        depth = wall_penetration(
+            state.semi_axes, state.quaternion, state.position, points[w], normals[w]
+        )
         if (depth > 0).any():
             first = int(np.argmax(depth > 0))
-            raise CaseError(f"initial overlap: {labels[first]} crosses wall[{w}] by "
-                            f"{depth[first]:.4g} m ({int((depth > 0).sum())} particle(s) in "
-                            "all); particles must start on the side the wall normal points "
-                            "to, or set contact.allow_initial_overlap = true.")
+            raise CaseError(
+                f"initial overlap: {labels[first]} crosses wall[{w}] by "
+                f"{depth[first]:.4g} m ({int((depth > 0).sum())} particle(s) in "
+                "all); particles must start on the side the wall normal points "
+                "to, or set contact.allow_initial_overlap = true."
+            )
 
 
 def build(case: Case) -> tuple[ParticleState, Simulation]:
@@ -233,22 +265,32 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
     permittivity = np.array([m.permittivity for m in case.material])[material]
     mass = derived.ellipsoid_mass(merged["semi_axes"], density)
     quaternion = merged["quaternion"]
-    omega_body = np.einsum("nij,nj->ni", rotation_matrices(quaternion),
-                           merged["angular_velocity"])
+    omega_body = np.einsum("nij,nj->ni", rotation_matrices(quaternion), merged["angular_velocity"])
     zeros = np.zeros((n, 3))
     state = ParticleState(
-        position=merged["position"].copy(), quaternion=quaternion.copy(),
-        velocity=merged["velocity"].copy(), omega_body=omega_body,
-        force_contact=zeros.copy(), force_electric=zeros.copy(),
-        torque_contact=zeros.copy(), torque_electric=zeros.copy(),
-        semi_axes=merged["semi_axes"].copy(), mass=mass,
+        position=merged["position"].copy(),
+        quaternion=quaternion.copy(),
+        velocity=merged["velocity"].copy(),
+        omega_body=omega_body,
+        force_contact=zeros.copy(),
+        force_electric=zeros.copy(),
+        torque_contact=zeros.copy(),
+        torque_electric=zeros.copy(),
+        semi_axes=merged["semi_axes"].copy(),
+        mass=mass,
         inertia=derived.ellipsoid_inertia(merged["semi_axes"], mass),
-        charge=merged["charge"].astype(float), permittivity=permittivity, material=material)
+        charge=merged["charge"].astype(float),
+        permittivity=permittivity,
+        material=material,
+    )
 
     box = _check_domain(case, state.position, state.semi_axes.max(axis=1), labels)
     wall_normal = np.array([unit_vector(w.normal) for w in case.wall]).reshape(-1, 3)
-    walls = (np.array([w.point for w in case.wall], dtype=float).reshape(-1, 3), wall_normal,
-             np.array([material_index[w.material] for w in case.wall], dtype=np.int64))
+    walls = (
+        np.array([w.point for w in case.wall], dtype=float).reshape(-1, 3),
+        wall_normal,
+        np.array([material_index[w.material] for w in case.wall], dtype=np.int64),
+    )
     if not case.contact.allow_initial_overlap:
         _check_initial_overlaps(state, box, labels)
         _check_walls(state, walls, labels)
@@ -256,28 +298,50 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
     chi = case.contact.stiffness_scale
     e_star, g_star = derived.effective_moduli(
         chi * np.array([m.youngs_modulus for m in case.material]),
-        np.array([m.poisson_ratio for m in case.material]))
+        np.array([m.poisson_ratio for m in case.material]),
+    )
     used = np.unique(material)
     impact = case.contact.impact_velocity or derived.impact_speed_estimate(
-        state.velocity, state.position, walls[0], np.asarray(case.field.gravity, float))
-    safe_dt = derived.safe_time_step(state.semi_axes, density, chi * modulus, poisson,
-                                     state.mass, e_star[np.ix_(used, used)].max(),
-                                     impact)
+        state.velocity, state.position, walls[0], np.asarray(case.field.gravity, float)
+    )
+    safe_dt = derived.safe_time_step(
+        state.semi_axes,
+        density,
+        chi * modulus,
+        poisson,
+        state.mass,
+        e_star[np.ix_(used, used)].max(),
+        impact,
+    )
     dt = safe_dt if case.time.dt == "auto" else float(case.time.dt)
     warnings = ()
     if dt > safe_dt:
-        warnings = (f"time.dt = {dt:.4g} s is above the safe time step {safe_dt:.4g} s "
-                    "(Rayleigh and Hertz contact-time bounds); the run may be inaccurate or "
-                    "diverge",)
+        warnings = (
+            f"time.dt = {dt:.4g} s is above the safe time step {safe_dt:.4g} s "
+            "(Rayleigh and Hertz contact-time bounds); the run may be inaccurate or "
+            "diverge",
+        )
     steps = derived.step_count(case.time.steps, case.time.duration, dt)
-    sim = Simulation(case=case, dt=dt, steps=steps, safe_dt=safe_dt, e_star=e_star,
-                     g_star=g_star, damping=float(damping_ratio(case.contact.restitution)),
-                     friction=case.contact.friction,
-                     friction_model=SPRING if case.contact.friction_model == "spring"
-                     else SLIDING,
-                     electric_force_scale=chi ** 0.4 if chi < 1.0 else 1.0, warnings=warnings,
-                     gravity=np.asarray(case.field.gravity, float),
-                     external_field=np.asarray(case.field.external, float),
-                     wall_point=walls[0], wall_normal=walls[1], wall_material=walls[2],
-                     box_min=box[0], box_length=box[1], periodic=box[2], labels=tuple(labels))
+    sim = Simulation(
+        case=case,
+        dt=dt,
+        steps=steps,
+        safe_dt=safe_dt,
+        e_star=e_star,
+        g_star=g_star,
+        damping=float(damping_ratio(case.contact.restitution)),
+        friction=case.contact.friction,
+        friction_model=SPRING if case.contact.friction_model == "spring" else SLIDING,
+        electric_force_scale=chi**0.4 if chi < 1.0 else 1.0,
+        warnings=warnings,
+        gravity=np.asarray(case.field.gravity, float),
+        external_field=np.asarray(case.field.external, float),
+        wall_point=walls[0],
+        wall_normal=walls[1],
+        wall_material=walls[2],
+        box_min=box[0],
+        box_length=box[1],
+        periodic=box[2],
+        labels=tuple(labels),
+    )
     return state, sim

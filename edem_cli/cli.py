@@ -9,12 +9,15 @@ from __future__ import annotations
 
 import sys
 from pathlib import Path
-from typing import List, Optional
 
 import typer
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, rich_markup_mode=None,
-                  help="edem: discrete element simulation of charged, polarisable ellipsoids.")
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    rich_markup_mode=None,
+    help="edem: discrete element simulation of charged, polarisable ellipsoids.",
+)
 
 
 def _fail(message: str, code: int) -> None:
@@ -26,12 +29,23 @@ class _ProgressBar:
     """A rich progress bar on stderr (steps, steps/s, ETA)."""
 
     def __init__(self):
-        from rich.progress import (BarColumn, MofNCompleteColumn, Progress, TextColumn,
-                                   TimeRemainingColumn)
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
-        self.progress = Progress(TextColumn("stepping"), BarColumn(), MofNCompleteColumn(),
-                                 TextColumn("{task.fields[rate]} steps/s"), TextColumn("ETA"),
-                                 TimeRemainingColumn(), transient=True)
+        self.progress = Progress(
+            TextColumn("stepping"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TextColumn("{task.fields[rate]} steps/s"),
+            TextColumn("ETA"),
+            TimeRemainingColumn(),
+            transient=True,
+        )
         self.task = None
         self.started = None
 
@@ -52,27 +66,41 @@ class _ProgressBar:
 
 
 @app.command()
-def run(case: Path = typer.Argument(..., help="Case file (TOML)."),
-        out: Optional[Path] = typer.Option(None, "--out", help="Run folder "
-                                           "(default runs/<name>)."),
-        set_: Optional[List[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
-                                                 help="Override a case key, value parsed as "
-                                                 "TOML: --set time.steps=500 --set "
-                                                 "particle.0.charge=1e-15. Repeatable."),
-        resume: bool = typer.Option(False, "--resume", help="Continue the run in the folder "
-                                    "from its checkpoint, to the case's step count."),
-        overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing run "
-                                       "folder."),
-        quiet: bool = typer.Option(False, "--quiet", help="No progress bar.")) -> None:
+def run(
+    case: Path = typer.Argument(..., help="Case file (TOML)."),
+    out: Path | None = typer.Option(None, "--out", help="Run folder (default runs/<name>)."),
+    set_: list[str] | None = typer.Option(
+        None,
+        "--set",
+        metavar="KEY=VALUE",
+        help="Override a case key, value parsed as "
+        "TOML: --set time.steps=500 --set "
+        "particle.0.charge=1e-15. Repeatable.",
+    ),
+    resume: bool = typer.Option(
+        False,
+        "--resume",
+        help="Continue the run in the folder from its checkpoint, to the case's step count.",
+    ),
+    overwrite: bool = typer.Option(False, "--overwrite", help="Replace an existing run folder."),
+    quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
+) -> None:
     """Simulate a case; write case.toml, trajectory.h5, checkpoint.h5 and log.txt."""
     from edem_cli.errors import CaseError, SimulationDiverged
-    from edem_cli.runner import Interrupted, run as run_case
+    from edem_cli.runner import Interrupted
+    from edem_cli.runner import run as run_case
 
     bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
     try:
-        summary = run_case(case, out=out, overrides=set_ or [], resume=resume,
-                           overwrite=overwrite, progress=bar,
-                           warn=lambda text: typer.echo(f"warning: {text}", err=True))
+        summary = run_case(
+            case,
+            out=out,
+            overrides=set_ or [],
+            resume=resume,
+            overwrite=overwrite,
+            progress=bar,
+            warn=lambda text: typer.echo(f"warning: {text}", err=True),
+        )
     except CaseError as exc:
         _fail(str(exc), 2)
     except SimulationDiverged as exc:
@@ -86,14 +114,22 @@ def run(case: Path = typer.Argument(..., help="Case file (TOML)."),
 
 
 @app.command()
-def validate(names: Optional[List[str]] = typer.Argument(None, metavar="NAME",
-                                                        help="Benchmarks to run: a1, a2, b "
-                                                        "(default: all)."),
-             out: Path = typer.Option(Path("runs/validate"), "--out",
-                                      help="Output folder for report.json, figures and CSVs "
-                                      "(files of an earlier validate run there are replaced)."),
-             quick: bool = typer.Option(False, "--quick", help="Coarse versions for CI (fewer "
-                                        "points, no convergence series, a <= 4).")) -> None:
+def validate(
+    names: list[str] | None = typer.Argument(
+        None, metavar="NAME", help="Benchmarks to run: a1, a2, b (default: all)."
+    ),
+    out: Path = typer.Option(
+        Path("runs/validate"),
+        "--out",
+        help="Output folder for report.json, figures and CSVs "
+        "(files of an earlier validate run there are replaced).",
+    ),
+    quick: bool = typer.Option(
+        False,
+        "--quick",
+        help="Coarse versions for CI (fewer points, no convergence series, a <= 4).",
+    ),
+) -> None:
     """Reproduce the draft's benchmarks A.1, A.2 and B; exit 1 if any fails."""
     import time
 
@@ -102,10 +138,13 @@ def validate(names: Optional[List[str]] = typer.Argument(None, metavar="NAME",
     chosen = list(dict.fromkeys(names or NAMES))
     unknown = [n for n in chosen if n not in NAMES]
     if unknown:
-        _fail(f"unknown benchmark{'s' if len(unknown) > 1 else ''} "
-              f"{', '.join(repr(n) for n in unknown)}; the allowed values are "
-              f"{', '.join(NAMES)} (all of them when no name is given), for example "
-              "`edem validate a1 b`.", 2)
+        _fail(
+            f"unknown benchmark{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(repr(n) for n in unknown)}; the allowed values are "
+            f"{', '.join(NAMES)} (all of them when no name is given), for example "
+            "`edem validate a1 b`.",
+            2,
+        )
     if out.exists() and not out.is_dir():
         _fail(f"--out {str(out)!r} is a file, not a folder; give a folder for the report.", 2)
     try:
@@ -115,21 +154,30 @@ def validate(names: Optional[List[str]] = typer.Argument(None, metavar="NAME",
     from edem_cli.benchmarks.report import run_all, table, write_report
 
     started = time.perf_counter()
-    results = run_all(chosen, out, quick, done=lambda r: typer.echo(
-        f"{r.name}: {'pass' if r.passed else 'FAIL'} in {r.seconds:.1f} s", err=True))
+    results = run_all(
+        chosen,
+        out,
+        quick,
+        done=lambda r: typer.echo(
+            f"{r.name}: {'pass' if r.passed else 'FAIL'} in {r.seconds:.1f} s", err=True
+        ),
+    )
     report = write_report(out, results, quick, time.perf_counter() - started)
     typer.echo(table(results))
     passed = all(r.passed for r in results)
-    typer.echo(f"{'all passed' if passed else 'FAILED'}"
-               f"{' (quick)' if quick else ''}; report: {report}")
+    typer.echo(
+        f"{'all passed' if passed else 'FAILED'}{' (quick)' if quick else ''}; report: {report}"
+    )
     raise typer.Exit(0 if passed else 1)
 
 
 @app.command()
-def check(case: Path = typer.Argument(..., help="Case file (TOML)."),
-          set_: Optional[List[str]] = typer.Option(None, "--set", metavar="KEY=VALUE",
-                                                   help="Override a case key (as for run).")
-          ) -> None:
+def check(
+    case: Path = typer.Argument(..., help="Case file (TOML)."),
+    set_: list[str] | None = typer.Option(
+        None, "--set", metavar="KEY=VALUE", help="Override a case key (as for run)."
+    ),
+) -> None:
     """Validate a case; print the resolved case and derived quantities. Runs nothing."""
     from edem_cli.errors import CaseError
     from edem_cli.report import check_report
@@ -141,8 +189,9 @@ def check(case: Path = typer.Argument(..., help="Case file (TOML)."),
 
 
 @app.command()
-def info(run_path: Path = typer.Argument(..., metavar="RUN",
-                                         help="Run folder or trajectory.h5 file.")) -> None:
+def info(
+    run_path: Path = typer.Argument(..., metavar="RUN", help="Run folder or trajectory.h5 file."),
+) -> None:
     """Summarise a run folder or trajectory file."""
     from edem_cli.errors import CaseError
     from edem_cli.report import info_report

@@ -20,8 +20,11 @@ def ellipsoid_mass(semi_axes: np.ndarray, density: np.ndarray) -> np.ndarray:
 def ellipsoid_inertia(semi_axes: np.ndarray, mass: np.ndarray) -> np.ndarray:
     """Principal moments (N, 3) kg m^2: I_x = m (b^2 + c^2)/5 and cyclic (draft eq. 2.10)."""
     s2 = semi_axes**2
-    return mass[:, None] / 5.0 * np.column_stack((s2[:, 1] + s2[:, 2], s2[:, 2] + s2[:, 0],
-                                                  s2[:, 0] + s2[:, 1]))
+    return (
+        mass[:, None]
+        / 5.0
+        * np.column_stack((s2[:, 1] + s2[:, 2], s2[:, 2] + s2[:, 0], s2[:, 0] + s2[:, 1]))
+    )
 
 
 def rayleigh_time(smallest_semi_axis, density, youngs_modulus, poisson_ratio):
@@ -29,19 +32,18 @@ def rayleigh_time(smallest_semi_axis, density, youngs_modulus, poisson_ratio):
     modulus G = E / (2 (1 + nu)) and R the smallest semi-axis (PHYSICS.md section 4). Scalars
     or arrays of one shape."""
     shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
-    return np.pi * smallest_semi_axis * np.sqrt(density / shear) / (
-        0.1631 * poisson_ratio + 0.8766)
+    return np.pi * smallest_semi_axis * np.sqrt(density / shear) / (0.1631 * poisson_ratio + 0.8766)
 
 
-def effective_moduli(youngs_modulus: np.ndarray,
-                     poisson_ratio: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def effective_moduli(
+    youngs_modulus: np.ndarray, poisson_ratio: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Pair tables (M, M) of E* and G* (Pa) for M materials:
     1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j (PHYSICS.md section 4);
     1/G* = (2 - nu_i)/G_i + (2 - nu_j)/G_j with G = E / (2 (1 + nu)) (Mindlin)."""
     e_term = (1.0 - poisson_ratio**2) / youngs_modulus
     g_term = (2.0 - poisson_ratio) * 2.0 * (1.0 + poisson_ratio) / youngs_modulus
-    return (1.0 / (e_term[:, None] + e_term[None, :]),
-            1.0 / (g_term[:, None] + g_term[None, :]))
+    return (1.0 / (e_term[:, None] + e_term[None, :]), 1.0 / (g_term[:, None] + g_term[None, :]))
 
 
 def smallest_mean_curvature(semi_axes: np.ndarray) -> np.ndarray:
@@ -57,8 +59,9 @@ def hertz_contact_time(m_star: float, r_star: float, e_star: float, speed: float
     return 2.868 * (m_star**2 / (r_star * e_star**2 * speed)) ** 0.2
 
 
-def impact_speed_estimate(velocity: np.ndarray, position: np.ndarray,
-                          wall_point: np.ndarray, gravity: np.ndarray) -> float:
+def impact_speed_estimate(
+    velocity: np.ndarray, position: np.ndarray, wall_point: np.ndarray, gravity: np.ndarray
+) -> float:
     """2 max |v| + sqrt(2 |g| H) (m/s), H the extent of particles and walls along g."""
     speed = 2.0 * float(np.sqrt((velocity**2).sum(axis=1)).max()) if len(velocity) else 0.0
     g = float(np.linalg.norm(gravity))
@@ -68,9 +71,15 @@ def impact_speed_estimate(velocity: np.ndarray, position: np.ndarray,
     return speed
 
 
-def safe_time_step(semi_axes: np.ndarray, density: np.ndarray, youngs_modulus: np.ndarray,
-                   poisson_ratio: np.ndarray, mass: np.ndarray | None = None,
-                   e_star_max: float = 0.0, impact_speed: float = 0.0) -> float:
+def safe_time_step(
+    semi_axes: np.ndarray,
+    density: np.ndarray,
+    youngs_modulus: np.ndarray,
+    poisson_ratio: np.ndarray,
+    mass: np.ndarray | None = None,
+    e_star_max: float = 0.0,
+    impact_speed: float = 0.0,
+) -> float:
     """min(RAYLEIGH_FRACTION x the smallest Rayleigh time, CONTACT_FRACTION x the shortest
     Hertz contact time at `impact_speed`) (s). t_c ~ (m*^2 / (R* E*^2 v))^(1/5) is shortest
     for light, flat, stiff contacts; the bound takes, for every particle, a collision with its
@@ -94,4 +103,4 @@ def step_count(steps: int | None, duration: float | None, dt: float) -> int:
         return steps
     ratio = duration / dt
     nearest = round(ratio)
-    return int(nearest) if abs(ratio - nearest) <= 1e-6 else int(math.ceil(ratio))
+    return nearest if abs(ratio - nearest) <= 1e-6 else math.ceil(ratio)

@@ -29,12 +29,24 @@ def _patch_count(case, state) -> int:
     from edem_cli.bem.layout import participants
     from edem_cli.mesh import target_patch_count
 
-    meshed, _ = participants(state.semi_axes, state.charge, state.permittivity,
-                             case.medium.permittivity)
-    shapes, count = np.unique(state.semi_axes[meshed] / state.semi_axes[meshed].min(
-        axis=1, keepdims=True), axis=0, return_counts=True) if meshed.size else ((), ())
-    return int(sum(n * target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
-                   for s, n in zip(shapes, count)))
+    meshed, _ = participants(
+        state.semi_axes, state.charge, state.permittivity, case.medium.permittivity
+    )
+    shapes, count = (
+        np.unique(
+            state.semi_axes[meshed] / state.semi_axes[meshed].min(axis=1, keepdims=True),
+            axis=0,
+            return_counts=True,
+        )
+        if meshed.size
+        else ((), ())
+    )
+    return int(
+        sum(
+            n * target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
+            for s, n in zip(shapes, count)
+        )
+    )
 
 
 def _electrostatics_line(case, state) -> str:
@@ -46,12 +58,15 @@ def _electrostatics_line(case, state) -> str:
     from edem_cli.bem.layout import participants
 
     patches = _patch_count(case, state)
-    meshed, point = participants(state.semi_axes, state.charge, state.permittivity,
-                                 case.medium.permittivity)
+    meshed, point = participants(
+        state.semi_axes, state.charge, state.permittivity, case.medium.permittivity
+    )
     backend = resolved_backend(config.backend, patches + point.size)
-    return (f"{meshed.size} meshed bodies ({patches} patches before local refinement), "
-            f"{point.size} point charges; backend {backend}, solve every "
-            f"{config.update_every} steps")
+    return (
+        f"{meshed.size} meshed bodies ({patches} patches before local refinement), "
+        f"{point.size} point charges; backend {backend}, solve every "
+        f"{config.update_every} steps"
+    )
 
 
 def check_report(case_path: Path, overrides: list[str]) -> str:
@@ -59,8 +74,9 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
     case, _ = load_case(case_path, overrides)
     state, sim = build(case)
     n = state.count
-    frames = 1 + sim.steps // case.time.output_every + (
-        1 if sim.steps % case.time.output_every else 0)
+    frames = (
+        1 + sim.steps // case.time.output_every + (1 if sim.steps % case.time.output_every else 0)
+    )
     per_frame = n * (3 * len(VECTOR_FIELDS) + 4) * 8 + 16 + 8 * len(ENERGY_NAMES)
     if case.electrostatics.enabled and case.electrostatics.write_surface_charge:
         per_frame += 8 * _patch_count(case, state)
@@ -68,9 +84,13 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
     counts = np.bincount(state.material, minlength=len(case.material))
     dt_source = "auto" if case.time.dt == "auto" else "given"
     lines = [
-        "# resolved case", case_to_toml(case).rstrip(), "", "# derived quantities",
+        "# resolved case",
+        case_to_toml(case).rstrip(),
+        "",
+        "# derived quantities",
         f"particles            {n} ("
-        + ", ".join(f"{m.name}: {c}" for m, c in zip(case.material, counts)) + ")",
+        + ", ".join(f"{m.name}: {c}" for m, c in zip(case.material, counts))
+        + ")",
         f"mass                 {_range(state.mass, 'kg')} (total {state.mass.sum():.4g} kg)",
         f"principal inertia    {_range(state.inertia, 'kg m^2')}",
         f"semi-axes            {_range(state.semi_axes, 'm')}",
@@ -86,10 +106,13 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
         f"state memory         about {_bytes(state_bytes)}",
         f"electrostatics       {_electrostatics_line(case, state)}",
         f"walls                {len(case.wall)}",
-        f"domain               "
-        + ("none" if case.domain is None else
-           f"{list(case.domain.min)} .. {list(case.domain.max)}, periodic "
-           f"{list(case.domain.periodic)}"),
+        "domain               "
+        + (
+            "none"
+            if case.domain is None
+            else f"{list(case.domain.min)} .. {list(case.domain.max)}, periodic "
+            f"{list(case.domain.periodic)}"
+        ),
     ]
     return "\n".join(lines)
 
@@ -100,8 +123,9 @@ def info_report(path: Path) -> str:
 
     trajectory = path / "trajectory.h5" if path.is_dir() else path
     if not trajectory.is_file():
-        raise CaseError(f"{str(path)!r} is neither a run folder with a trajectory.h5 nor a "
-                        "trajectory file")
+        raise CaseError(
+            f"{str(path)!r} is neither a run folder with a trajectory.h5 nor a trajectory file"
+        )
     try:
         file = h5py.File(trajectory, "r")
     except OSError as exc:
@@ -112,15 +136,19 @@ def info_report(path: Path) -> str:
         steps = file["frames/step"][:]
         times = file["frames/time"][:]
         n = file["particles/mass"].shape[0]
-        lines = [f"trajectory           {trajectory}",
-                 f"format               {FORMAT} v{file.attrs['format_version']}, written by "
-                 f"edem {file.attrs['edem_version']}",
-                 f"particles            {n} (total mass {file['particles/mass'][:].sum():.4g} kg)",
-                 f"time step            {float(file.attrs['dt']):.4g} s",
-                 f"frames               {len(steps)}"]
+        lines = [
+            f"trajectory           {trajectory}",
+            f"format               {FORMAT} v{file.attrs['format_version']}, written by "
+            f"edem {file.attrs['edem_version']}",
+            f"particles            {n} (total mass {file['particles/mass'][:].sum():.4g} kg)",
+            f"time step            {float(file.attrs['dt']):.4g} s",
+            f"frames               {len(steps)}",
+        ]
         if len(steps):
-            lines.append(f"steps                {steps[0]} .. {steps[-1]} "
-                         f"(t = {times[0]:.4g} .. {times[-1]:.4g} s)")
+            lines.append(
+                f"steps                {steps[0]} .. {steps[-1]} "
+                f"(t = {times[0]:.4g} .. {times[-1]:.4g} s)"
+            )
             for name in ENERGY_NAMES:
                 values = file[f"frames/energy/{name}"]
                 lines.append(f"energy {name:<21} {values[0]:.6g} -> {values[-1]:.6g} J")

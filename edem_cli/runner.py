@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import signal
 import time as clock
+from collections.abc import Callable
 from dataclasses import dataclass
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -20,6 +20,7 @@ from edem_cli import __version__
 from edem_cli.config.load import case_to_toml, load_case
 from edem_cli.errors import CaseError, SimulationDiverged
 from edem_cli.io import run_folder
+
 
 class Interrupted(Exception):
     """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
@@ -40,9 +41,11 @@ class RunSummary:
     def line(self) -> str:
         stepped = self.last_step - self.first_step
         rate = stepped / self.wall_seconds if self.wall_seconds > 0 else float("inf")
-        return (f"done: {self.particles} particles, steps {self.first_step}->{self.last_step} "
-                f"(t = {self.last_step * self.dt:.6g} s) in {self.wall_seconds:.2f} s "
-                f"({rate:.4g} steps/s), {self.frames} frames in {self.folder}")
+        return (
+            f"done: {self.particles} particles, steps {self.first_step}->{self.last_step} "
+            f"(t = {self.last_step * self.dt:.6g} s) in {self.wall_seconds:.2f} s "
+            f"({rate:.4g} steps/s), {self.frames} frames in {self.folder}"
+        )
 
 
 ProgressCallback = Callable[[int, int], None]
@@ -53,10 +56,10 @@ class RunLog:
     """Appends time-stamped lines to log.txt."""
 
     def __init__(self, path: Path):
-        self.handle = open(path, "a", encoding="utf-8")
+        self.handle = open(path, "a", encoding="utf-8")  # noqa: SIM115 (open for the whole run)
 
     def write(self, message: str) -> None:
-        stamp = datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ")
+        stamp = datetime.now(UTC).strftime("%Y-%m-%dT%H:%M:%SZ")
         self.handle.write(f"{stamp} {message}\n")
         self.handle.flush()
 
@@ -107,10 +110,15 @@ class _StopFlag:
             signal.signal(sig, handler)
 
 
-def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = None,
-        resume: bool = False, overwrite: bool = False,
-        progress: ProgressCallback | None = None,
-        warn: Callable[[str], None] | None = None) -> RunSummary:
+def run(
+    case_path: Path,
+    out: Path | None = None,
+    overrides: list[str] | None = None,
+    resume: bool = False,
+    overwrite: bool = False,
+    progress: ProgressCallback | None = None,
+    warn: Callable[[str], None] | None = None,
+) -> RunSummary:
     """Run (or resume) a case. Raises CaseError before touching any file on bad input,
     SimulationDiverged (last checkpoint kept) and Interrupted (checkpoint written).
     Floating-point overflow is not warned about: a non-finite state is reported as
@@ -119,9 +127,15 @@ def run(case_path: Path, out: Path | None = None, overrides: list[str] | None = 
         return _run(case_path, out, overrides, resume, overwrite, progress, warn)
 
 
-def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume: bool,
-         overwrite: bool, progress: ProgressCallback | None,
-         warn: Callable[[str], None] | None) -> RunSummary:
+def _run(
+    case_path: Path,
+    out: Path | None,
+    overrides: list[str] | None,
+    resume: bool,
+    overwrite: bool,
+    progress: ProgressCallback | None,
+    warn: Callable[[str], None] | None,
+) -> RunSummary:
     case, _ = load_case(case_path, overrides)
     folder = out if out is not None else Path("runs") / case.name
     run_folder.check(folder, resume, overwrite)
@@ -137,18 +151,28 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
     if resume:
         checkpoint = run_folder.resumable_checkpoint(folder, case_toml)
         if checkpoint.dt != sim.dt:
-            raise CaseError(f"--resume: the time step resolved to {sim.dt!r} s but the run used "
-                            f"{checkpoint.dt!r} s")
+            raise CaseError(
+                f"--resume: the time step resolved to {sim.dt!r} s but the run used "
+                f"{checkpoint.dt!r} s"
+            )
         if sim.steps < checkpoint.state.step:
-            raise CaseError(f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
-                            f"{checkpoint.state.step}; give at least that many steps")
+            raise CaseError(
+                f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
+                f"{checkpoint.state.step}; give at least that many steps"
+            )
         state = checkpoint.state
         contacts = ContactList.from_arrays(checkpoint.stages["contacts"], state)
         held = checkpoint.stages.get("electrostatics")
         if state.step == sim.steps:
-            return RunSummary(folder=folder, particles=state.count, first_step=state.step,
-                              last_step=state.step, dt=sim.dt, wall_seconds=0.0,
-                              frames=run_folder.frame_count(folder))
+            return RunSummary(
+                folder=folder,
+                particles=state.count,
+                first_step=state.step,
+                last_step=state.step,
+                dt=sim.dt,
+                wall_seconds=0.0,
+                frames=run_folder.frame_count(folder),
+            )
     else:
         contacts = held = None
         if overwrite:
@@ -159,16 +183,20 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
             stepper.evaluate_forces()
             assert_finite(state, sim)
         except SimulationDiverged as exc:
-            raise CaseError(f"the initial state cannot be simulated: {exc.detail} at step 0. "
-                            "Start from a state with shallower overlaps (contact."
-                            "allow_initial_overlap accepts overlaps of up to 30% of the "
-                            "smaller semi-axis).") from None
+            raise CaseError(
+                f"the initial state cannot be simulated: {exc.detail} at step 0. "
+                "Start from a state with shallower overlaps (contact."
+                "allow_initial_overlap accepts overlaps of up to 30% of the "
+                "smaller semi-axis)."
+            ) from None
     folder.mkdir(parents=True, exist_ok=True)
     (folder / "case.toml").write_text(case_toml, encoding="utf-8")
     log = RunLog(folder / "log.txt")
-    log.write(f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
-              f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
-              f"steps={state.step}->{sim.steps}")
+    log.write(
+        f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
+        f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
+        f"steps={state.step}->{sim.steps}"
+    )
     for warning in sim.warnings:
         log.write(f"warning: {warning}")
         if warn is not None:
@@ -177,11 +205,13 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
     every_checkpoint = case.time.checkpoint_every
     checkpoint_path = folder / "checkpoint.h5"
     if resume:
-        writer = TrajectoryWriter.reopen(folder / "trajectory.h5", state.step, every_output,
-                                         case_toml)
+        writer = TrajectoryWriter.reopen(
+            folder / "trajectory.h5", state.step, every_output, case_toml
+        )
     else:
-        writer = TrajectoryWriter.create(folder / "trajectory.h5", state, sim.dt, case_toml,
-                                         stepper.electrostatics.surface())
+        writer = TrajectoryWriter.create(
+            folder / "trajectory.h5", state, sim.dt, case_toml, stepper.electrostatics.surface()
+        )
     first_step = state.step
     started = clock.perf_counter()
     last_report = started
@@ -192,23 +222,29 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
 
     try:
         if not resume:
-            writer.append(state, 0.0, stepper.energies(),
-                          stepper.electrostatics.surface_charge())
+            writer.append(state, 0.0, stepper.energies(), stepper.electrostatics.surface_charge())
             write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
         pace = _Pace()
         with _StopFlag() as stop:
             while state.step < sim.steps:
                 # Up to the next frame, checkpoint or end, in slices of about SLICE_SECONDS
                 # so that Ctrl-C and progress stay responsive.
-                boundary = min(sim.steps, _next_multiple(state.step, every_output),
-                               _next_multiple(state.step, every_checkpoint))
+                boundary = min(
+                    sim.steps,
+                    _next_multiple(state.step, every_output),
+                    _next_multiple(state.step, every_checkpoint),
+                )
                 steps = min(boundary - state.step, pace.steps)
                 pace.start()
                 stepper.advance(steps)
                 pace.stop(steps)
                 if state.step % every_output == 0 or state.step == sim.steps:
-                    writer.append(state, state.step * sim.dt, stepper.energies(),
-                                  stepper.electrostatics.surface_charge())
+                    writer.append(
+                        state,
+                        state.step * sim.dt,
+                        stepper.energies(),
+                        stepper.electrostatics.surface_charge(),
+                    )
                 if state.step % every_checkpoint == 0 and state.step < sim.steps:
                     assert_finite(state, sim)
                     save()
@@ -217,8 +253,10 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
                     assert_finite(state, sim)
                     save()
                     log.write(f"interrupted at step {state.step}; checkpoint written")
-                    raise Interrupted(f"interrupted at step {state.step}; checkpoint written to "
-                                      f"{checkpoint_path}; continue with --resume")
+                    raise Interrupted(
+                        f"interrupted at step {state.step}; checkpoint written to "
+                        f"{checkpoint_path}; continue with --resume"
+                    )
                 now = clock.perf_counter()
                 if progress is not None and now - last_report > 0.1:
                     progress(state.step - first_step, sim.steps - first_step)
@@ -234,8 +272,15 @@ def _run(case_path: Path, out: Path | None, overrides: list[str] | None, resume:
     elapsed = clock.perf_counter() - started
     if progress is not None:
         progress(sim.steps - first_step, sim.steps - first_step)
-    summary = RunSummary(folder=folder, particles=state.count, first_step=first_step,
-                         last_step=state.step, dt=sim.dt, wall_seconds=elapsed, frames=frames)
+    summary = RunSummary(
+        folder=folder,
+        particles=state.count,
+        first_step=first_step,
+        last_step=state.step,
+        dt=sim.dt,
+        wall_seconds=elapsed,
+        frames=frames,
+    )
     log.write(summary.line())
     log.close()
     return summary

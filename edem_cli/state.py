@@ -56,8 +56,7 @@ class ParticleState:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """Every array field by name (the checkpoint's content)."""
-        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name != "step"}
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self) if f.name != "step"}
 
     def rotation_matrices(self) -> np.ndarray:
         """(N, 3, 3) passive rotations R(q)."""
@@ -82,7 +81,15 @@ class ParticleState:
     def is_finite(self) -> np.ndarray:
         """Mask (N,) of particles whose dynamic state is all finite."""
         ok = np.ones(self.count, dtype=bool)
-        for name in ("position", "quaternion", "velocity", "omega_body", "force_contact",
-                     "force_electric", "torque_contact", "torque_electric"):
+        for name in (
+            "position",
+            "quaternion",
+            "velocity",
+            "omega_body",
+            "force_contact",
+            "force_electric",
+            "torque_contact",
+            "torque_electric",
+        ):
             ok &= np.isfinite(getattr(self, name)).all(axis=1)
         return ok

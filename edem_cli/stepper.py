@@ -44,20 +44,27 @@ def assert_finite(state: ParticleState, sim: Simulation, step: int | None = None
             f"the simulation diverged at step {state.step if step is None else step}: {what}. "
             "The last checkpoint is "
             f"kept; try a smaller time.dt (now {sim.dt:.3g} s, safe estimate "
-            f"{sim.safe_dt:.3g} s).", detail=what)
+            f"{sim.safe_dt:.3g} s).",
+            detail=what,
+        )
 
 
 class Stepper:
     """Advances one ParticleState in place; keeps the potential energies of the last force
     evaluation."""
 
-    def __init__(self, state: ParticleState, sim: Simulation,
-                 contacts: ContactList | None = None,
-                 electrostatics: dict[str, np.ndarray] | None = None):
+    def __init__(
+        self,
+        state: ParticleState,
+        sim: Simulation,
+        contacts: ContactList | None = None,
+        electrostatics: dict[str, np.ndarray] | None = None,
+    ):
         self.state = state
         self.sim = sim
-        self.contacts = contacts if contacts is not None else ContactList.empty(
-            state, sim.wall_point.shape[0])
+        self.contacts = (
+            contacts if contacts is not None else ContactList.empty(state, sim.wall_point.shape[0])
+        )
         self.contact = ContactStage(state, sim)
         self.electrostatics = ElectrostaticStage(state, sim, electrostatics)
         self.particles = ParticlePass(state, sim, self.contact)
@@ -99,9 +106,9 @@ class Stepper:
             state.step += 1
 
     def _pair_and_electric_forces(self, at_step: int) -> None:
-        self.pair_energy = self.contact.pair_forces(self.state, self.contacts,
-                                                    self.particles.rotation,
-                                                    self.particles.omega_inertial)
+        self.pair_energy = self.contact.pair_forces(
+            self.state, self.contacts, self.particles.rotation, self.particles.omega_inertial
+        )
         self.electrostatic_energy = self.electrostatics.apply(self.state, at_step)
 
     def _pass(self, gather: bool, close: bool, open_: bool) -> None:
@@ -114,10 +121,10 @@ class Stepper:
         if particles.non_finite():
             # The pass worked on step state.step + 1 (its drift, or its close).
             assert_finite(self.state, self.sim, self.state.step + 1)
+
     def stage_arrays(self) -> dict[str, dict[str, np.ndarray]]:
         """The arrays a checkpoint must keep to continue bit for bit, per stage."""
-        return {"contacts": self.contacts.arrays(),
-                "electrostatics": self.electrostatics.arrays()}
+        return {"contacts": self.contacts.arrays(), "electrostatics": self.electrostatics.arrays()}
 
     def energies(self) -> dict[str, float]:
         """Energies (J) of the current state, as written to frames/energy/<name>."""

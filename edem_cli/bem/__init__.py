@@ -14,8 +14,7 @@ import numpy as np
 
 from edem_cli.bem.backends import make_backend
 from edem_cli.bem.forces import electrostatic_forces
-from edem_cli.bem.layout import (Bodies, Patches, bounding_radius, build_patches,
-                                 classify_bodies)
+from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
 from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
 
 VACUUM_PERMITTIVITY = 8.8541878128e-12
@@ -37,12 +36,22 @@ class Solution:
 
 
 class InducedCharge:
-    def __init__(self, semi_axes, charge, permittivity, medium_permittivity: float,
-                 external_field, patches_per_unit_sphere: int = 956, tolerance: float = 1e-6,
-                 backend: str = "auto", refine: bool = True, cache_dir=None):
-        self.bodies: Bodies = classify_bodies(semi_axes, charge, permittivity,
-                                              medium_permittivity, patches_per_unit_sphere,
-                                              cache_dir)
+    def __init__(
+        self,
+        semi_axes,
+        charge,
+        permittivity,
+        medium_permittivity: float,
+        external_field,
+        patches_per_unit_sphere: int = 956,
+        tolerance: float = 1e-6,
+        backend: str = "auto",
+        refine: bool = True,
+        cache_dir=None,
+    ):
+        self.bodies: Bodies = classify_bodies(
+            semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere, cache_dir
+        )
         self.charge = np.asarray(charge, dtype=float)
         self.radius = bounding_radius(self.bodies)
         self.count = semi_axes.shape[0]
@@ -50,8 +59,9 @@ class InducedCharge:
         self.external_field = np.asarray(external_field, dtype=float)
         self.tolerance = tolerance
         self.refine = refine
-        self.backend = make_backend(backend, self.bodies.coarse_count + self.bodies.point.size,
-                                    tolerance)
+        self.backend = make_backend(
+            backend, self.bodies.coarse_count + self.bodies.point.size, tolerance
+        )
         self.blocks = ShapeBlocks(self.bodies)
         self.layout_memo: dict = {}
         self.bound_density = np.zeros(self.bodies.coarse_count)
@@ -79,8 +89,9 @@ class InducedCharge:
         """sigma_f - dkappa eps (E_ext + E_points) . n at every patch."""
         normal_field = patches.normal @ self.external_field
         if self.bodies.point.size:
-            field = self.backend.field_at(patches.position, position[self.bodies.point],
-                                          self.charge[self.bodies.point])
+            field = self.backend.field_at(
+                patches.position, position[self.bodies.point], self.charge[self.bodies.point]
+            )
             normal_field = normal_field + np.einsum("ij,ij->i", patches.normal, field) / self.eps
         return patches.free_density - patches.dkappa * self.eps * normal_field
 
@@ -88,8 +99,9 @@ class InducedCharge:
         """Induced charges, forces, torques and energy at the given positions (N, 3) m and
         quaternions (N, 4)."""
         start = time.perf_counter()
-        patches = build_patches(self.bodies, position, quaternion, self.charge, self.refine,
-                                self.layout_memo)
+        patches = build_patches(
+            self.bodies, position, quaternion, self.charge, self.refine, self.layout_memo
+        )
         self.backend.prepare(position[self.bodies.meshed], self.radius)
         rhs = self._rhs(patches, position)
         if self.layout_memo.get("key") == self.warm_levels.tobytes():
@@ -97,27 +109,35 @@ class InducedCharge:
         else:
             guess = patches.free_density + self.bound_density[patches.parent]
         plan = self.blocks.plan(patches)
-        sigma, report = gmres(lambda s: plan.apply(self.backend, s), plan.precondition, rhs,
-                              guess, self.tolerance)
+        sigma, report = gmres(
+            lambda s: plan.apply(self.backend, s), plan.precondition, rhs, guess, self.tolerance
+        )
         self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
         self.neutral_bound_density = self._coarse(patches, sigma - patches.free_density)
         body_force, body_torque, point_force, energy = electrostatic_forces(
-            patches, sigma, position[self.bodies.meshed], position[self.bodies.point],
-            self.charge[self.bodies.point], self.backend, self.eps, self.external_field)
+            patches,
+            sigma,
+            position[self.bodies.meshed],
+            position[self.bodies.point],
+            self.charge[self.bodies.point],
+            self.backend,
+            self.eps,
+            self.external_field,
+        )
         force, torque = np.zeros((self.count, 3)), np.zeros((self.count, 3))
         force[self.bodies.meshed], torque[self.bodies.meshed] = body_force, body_torque
         force[self.bodies.point] = point_force
-        return Solution(force, torque, energy, patches, sigma, report,
-                        time.perf_counter() - start)
+        return Solution(force, torque, energy, patches, sigma, report, time.perf_counter() - start)
 
     @staticmethod
     def _neutral_bound_charge(patches: Patches, sigma: np.ndarray) -> np.ndarray:
         """Remove any net bound charge per body (the discretisation leaks a little; a body's
         polarisation charge must sum to zero), spread uniformly over its surface."""
         count = patches.body_start.size - 1
-        leak = np.bincount(patches.body, weights=(sigma - patches.free_density) * patches.area,
-                           minlength=count)
+        leak = np.bincount(
+            patches.body, weights=(sigma - patches.free_density) * patches.area, minlength=count
+        )
         surface = np.bincount(patches.body, weights=patches.area, minlength=count)
         return sigma - (leak / surface)[patches.body]
 

@@ -27,8 +27,9 @@ def columns(points: np.ndarray):
 def own_body_field_potential(position, charge, body, start):
     """Field (M, 3) and potential (M,) at each source from its own body's other charges."""
     field, potential = np.empty((charge.size, 3)), np.empty(charge.size)
-    coulomb.field_and_potential(*columns(position), np.ascontiguousarray(charge), body, start,
-                                True, field, potential)
+    coulomb.field_and_potential(
+        *columns(position), np.ascontiguousarray(charge), body, start, True, field, potential
+    )
     return field, potential
 
 
@@ -40,23 +41,36 @@ class DirectBackend:
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
         """(M,) n_i . sum over other bodies' charges q_j (r_i - r_j)/(4 pi |r_i - r_j|^3)."""
         out = np.empty(charge.size)
-        coulomb.normal_field(*columns(position), *columns(normal), np.ascontiguousarray(charge),
-                             body, start, np.arange(charge.size), False, out)
+        coulomb.normal_field(
+            *columns(position),
+            *columns(normal),
+            np.ascontiguousarray(charge),
+            body,
+            start,
+            np.arange(charge.size),
+            False,
+            out,
+        )
         return out
 
     def field_potential_others(self, position, charge, body, start):
         """Field (M, 3) and potential (M,) at each source from all other bodies' charges."""
         field, potential = np.empty((charge.size, 3)), np.empty(charge.size)
-        coulomb.field_and_potential(*columns(position), np.ascontiguousarray(charge), body,
-                                    start, False, field, potential)
+        coulomb.field_and_potential(
+            *columns(position), np.ascontiguousarray(charge), body, start, False, field, potential
+        )
         return field, potential
 
     def field_at(self, targets, sources, charge) -> np.ndarray:
         """Field (T, 3) at targets from charges at sources (a separate set)."""
         field, potential = np.zeros((targets.shape[0], 3)), np.zeros(targets.shape[0])
-        coulomb.field_and_potential_at(*columns(targets), *columns(sources),
-                                       np.ascontiguousarray(charge, dtype=float), field,
-                                       potential)
+        coulomb.field_and_potential_at(
+            *columns(targets),
+            *columns(sources),
+            np.ascontiguousarray(charge, dtype=float),
+            field,
+            potential,
+        )
         return field
 
     def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
@@ -77,8 +91,12 @@ class FmmBackend(DirectBackend):
         self.eps = eps
 
     def _all(self, position, charge):
-        out = self.fmm.lfmm3d(eps=self.eps, sources=np.ascontiguousarray(position.T),
-                              charges=np.ascontiguousarray(charge, dtype=float), pg=2)
+        out = self.fmm.lfmm3d(
+            eps=self.eps,
+            sources=np.ascontiguousarray(position.T),
+            charges=np.ascontiguousarray(charge, dtype=float),
+            pg=2,
+        )
         return -out.grad.T, out.pot
 
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
@@ -92,9 +110,13 @@ class FmmBackend(DirectBackend):
         return field - own_field, potential - own_potential
 
     def field_at(self, targets, sources, charge) -> np.ndarray:
-        out = self.fmm.lfmm3d(eps=self.eps, sources=np.ascontiguousarray(sources.T),
-                              charges=np.ascontiguousarray(charge, dtype=float),
-                              targets=np.ascontiguousarray(targets.T), pgt=2)
+        out = self.fmm.lfmm3d(
+            eps=self.eps,
+            sources=np.ascontiguousarray(sources.T),
+            charges=np.ascontiguousarray(charge, dtype=float),
+            targets=np.ascontiguousarray(targets.T),
+            pgt=2,
+        )
         return -out.gradtarg.T
 
 

@@ -20,19 +20,27 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli.bem.layout import Patches
 from edem_cli.bem.backends import own_body_field_potential
+from edem_cli.bem.layout import Patches
 
 
 def _per_body(values: np.ndarray, body: np.ndarray, count: int) -> np.ndarray:
     """(count, 3) sums of rows of values (M, 3) by body, in patch order (deterministic)."""
-    return np.column_stack([np.bincount(body, weights=values[:, k], minlength=count)
-                            for k in range(3)])
+    return np.column_stack(
+        [np.bincount(body, weights=values[:, k], minlength=count) for k in range(3)]
+    )
 
 
-def electrostatic_forces(patches: Patches, sigma: np.ndarray, body_position: np.ndarray,
-                         point_position: np.ndarray, point_charge: np.ndarray, backend,
-                         eps: float, external_field: np.ndarray):
+def electrostatic_forces(
+    patches: Patches,
+    sigma: np.ndarray,
+    body_position: np.ndarray,
+    point_position: np.ndarray,
+    point_charge: np.ndarray,
+    backend,
+    eps: float,
+    external_field: np.ndarray,
+):
     """Forces (B, 3) N and torques (B, 3) N m on the meshed bodies, forces (K, 3) on the point
     charges, and the energy U (J). body_position (B, 3) m are the meshed bodies' centres."""
     charge = sigma * patches.area
@@ -41,9 +49,9 @@ def electrostatic_forces(patches: Patches, sigma: np.ndarray, body_position: np.
     sources = np.concatenate((patches.position, point_position))
     body = np.concatenate((patches.body, count + np.arange(points)))
     start = np.concatenate((patches.body_start, m + 1 + np.arange(points)))
-    field, potential = backend.field_potential_others(sources, np.concatenate((charge,
-                                                                             point_charge)),
-                                                      body, start)
+    field, potential = backend.field_potential_others(
+        sources, np.concatenate((charge, point_charge)), body, start
+    )
     field = field / eps + external_field
     potential /= eps
     phi_ext = -sources @ external_field
@@ -56,10 +64,15 @@ def electrostatic_forces(patches: Patches, sigma: np.ndarray, body_position: np.
     free = patches.free_density * patches.area
     own_bound = np.zeros(m)
     if free.any():  # only a charged body's free charge sees its own bound charge
-        own_bound = own_body_field_potential(patches.position, bound, patches.body,
-                                             patches.body_start)[1]
+        own_bound = own_body_field_potential(
+            patches.position, bound, patches.body, patches.body_start
+        )[1]
     own_disk = (sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0
-    energy = (0.5 * free @ (potential[:m] + (own_bound + own_disk) / eps)
-              + free @ phi_ext[:m] + 0.5 * bound @ phi_ext[:m]
-              + 0.5 * point_charge @ potential[m:] + point_charge @ phi_ext[m:])
+    energy = (
+        0.5 * free @ (potential[:m] + (own_bound + own_disk) / eps)
+        + free @ phi_ext[:m]
+        + 0.5 * bound @ phi_ext[:m]
+        + 0.5 * point_charge @ potential[m:]
+        + point_charge @ phi_ext[m:]
+    )
     return body_force, body_torque, force_on_charge[m:], float(energy)

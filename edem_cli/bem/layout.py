@@ -22,8 +22,13 @@ from scipy.spatial import cKDTree
 
 from edem_cli.kernels.quaternion import rotation_matrices
 from edem_cli.mesh import ShapeMesh, shape_mesh
-from edem_cli.mesh.geometry import (ellipsoid_mean_curvature, flat_areas, project_to_ellipsoid,
-                                    subdivide, unit_normal)
+from edem_cli.mesh.geometry import (
+    ellipsoid_mean_curvature,
+    flat_areas,
+    project_to_ellipsoid,
+    subdivide,
+    unit_normal,
+)
 
 REFINE_NEAR = (4.0, 2.0)
 """A patch is refined one level (4 children) when a foreign charge lies within 4 patch sizes of
@@ -56,8 +61,9 @@ class Bodies:
 
     def coarse_local(self) -> np.ndarray:
         """(C,) index of each coarse patch within its body's mesh."""
-        return np.arange(self.coarse_count) - np.repeat(self.coarse_start[:-1],
-                                                        np.diff(self.coarse_start))
+        return np.arange(self.coarse_count) - np.repeat(
+            self.coarse_start[:-1], np.diff(self.coarse_start)
+        )
 
 
 def participants(semi_axes, charge, permittivity, medium_permittivity):
@@ -69,8 +75,9 @@ def participants(semi_axes, charge, permittivity, medium_permittivity):
     return meshed, point
 
 
-def classify_bodies(semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere,
-                    cache_dir=None) -> Bodies:
+def classify_bodies(
+    semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere, cache_dir=None
+) -> Bodies:
     """Sort particles into meshed bodies and point charges (see the module docstring) and mesh
     each distinct normalised shape once."""
     kt = permittivity / medium_permittivity
@@ -80,8 +87,15 @@ def classify_bodies(semi_axes, charge, permittivity, medium_permittivity, patche
     keys, shape = np.unique(unit, axis=0, return_inverse=True)
     meshes = tuple(shape_mesh(key, patches_per_unit_sphere, cache_dir) for key in keys)
     counts = np.array([m.area.size for m in meshes], dtype=np.int64)[shape.ravel()]
-    return Bodies(meshed=meshed, point=point, meshes=meshes, shape=shape.ravel(), scale=scale,
-                  kt=kt[meshed], coarse_start=np.concatenate(([0], np.cumsum(counts))))
+    return Bodies(
+        meshed=meshed,
+        point=point,
+        meshes=meshes,
+        shape=shape.ravel(),
+        scale=scale,
+        kt=kt[meshed],
+        coarse_start=np.concatenate(([0], np.cumsum(counts))),
+    )
 
 
 @dataclass(frozen=True)
@@ -144,8 +158,15 @@ def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
             centre = project_to_ellipsoid(corners.mean(axis=2).reshape(-1, 3), semi)
             flat = flat_areas(corners)
             area = (flat * (mesh.area[tri] / flat.sum(axis=1))[:, None]).ravel()
-        out.append((np.repeat(coarse[pick], kids), centre, unit_normal(centre, semi), area,
-                    ellipsoid_mean_curvature(centre, semi)))
+        out.append(
+            (
+                np.repeat(coarse[pick], kids),
+                centre,
+                unit_normal(centre, semi),
+                area,
+                ellipsoid_mean_curvature(centre, semi),
+            )
+        )
     if not out:
         return None
     arrays = [np.concatenate(parts) for parts in zip(*out)]
@@ -153,9 +174,14 @@ def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
     return [x[order] for x in arrays]
 
 
-def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: np.ndarray,
-                      body_position: np.ndarray, body_radius: np.ndarray,
-                      point_position: np.ndarray) -> np.ndarray:
+def refinement_levels(
+    bodies: Bodies,
+    coarse_position: np.ndarray,
+    coarse_size: np.ndarray,
+    body_position: np.ndarray,
+    body_radius: np.ndarray,
+    point_position: np.ndarray,
+) -> np.ndarray:
     """(C,) refinement level 0, 1 or 2 of each coarse patch (REFINE_NEAR), from the distance
     of its centre to the nearest centre of a foreign patch or point charge. Only bodies whose
     bounding spheres (centres (B, 3) m, radii (B,) m) come within reach of another body's are
@@ -167,8 +193,11 @@ def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: 
     centre = np.concatenate((body_position, point_position))
     radius = np.concatenate((body_radius, np.zeros(point_position.shape[0])))
     pairs = cKDTree(centre).query_pairs(2.0 * radius.max() + reach, output_type="ndarray")
-    gap = np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1) - radius[
-        pairs[:, 0]] - radius[pairs[:, 1]]
+    gap = (
+        np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1)
+        - radius[pairs[:, 0]]
+        - radius[pairs[:, 1]]
+    )
     pairs = pairs[gap < reach]
     if pairs.size == 0:
         return levels
@@ -178,8 +207,11 @@ def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: 
     both = both[both[:, 0] < meshed]
     coarse_start = bodies.coarse_start
     counts = coarse_start[both[:, 0] + 1] - coarse_start[both[:, 0]]
-    patch = np.repeat(coarse_start[both[:, 0]], counts) + np.arange(counts.sum()) - np.repeat(
-        np.cumsum(counts) - counts, counts)
+    patch = (
+        np.repeat(coarse_start[both[:, 0]], counts)
+        + np.arange(counts.sum())
+        - np.repeat(np.cumsum(counts) - counts, counts)
+    )
     other = np.repeat(both[:, 1], counts)
     within = np.linalg.norm(coarse_position[patch] - centre[other], axis=1) - radius[other]
     candidate = np.unique(patch[within < reach])
@@ -193,7 +225,7 @@ def refinement_levels(bodies: Bodies, coarse_position: np.ndarray, coarse_size: 
     nearest = np.full(where.shape[0], np.inf)
     np.minimum.at(nearest, pairs[:, 0], distance)
     np.minimum.at(nearest, pairs[:, 1], distance)
-    nearest = nearest[:candidate.size] / coarse_size[candidate]
+    nearest = nearest[: candidate.size] / coarse_size[candidate]
     for level, limit in enumerate(REFINE_NEAR, start=1):
         levels[candidate[nearest < limit]] = level
     return levels
@@ -205,9 +237,11 @@ def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
     change only when bodies come close or move apart)."""
     key = levels.tobytes()
     if memo.get("key") != key:
-        parts = [p for level in range(len(REFINE_NEAR) + 1)
-                 if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level))
-                 is not None]
+        parts = [
+            p
+            for level in range(len(REFINE_NEAR) + 1)
+            if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level)) is not None
+        ]
         arrays = [np.concatenate(x) for x in zip(*parts)]
         order = np.argsort(arrays[0], kind="stable")
         memo.update(key=key, levels=levels.copy(), arrays=[x[order] for x in arrays])
@@ -216,19 +250,29 @@ def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
 
 def bounding_radius(bodies: Bodies) -> np.ndarray:
     """(B,) m: each meshed body's largest semi-axis."""
-    return bodies.scale * np.array([m.semi_axes.max() for m in bodies.meshes])[bodies.shape] \
-        if bodies.meshes else np.zeros(0)
+    return (
+        bodies.scale * np.array([m.semi_axes.max() for m in bodies.meshes])[bodies.shape]
+        if bodies.meshes
+        else np.zeros(0)
+    )
 
 
-def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
-                  charge: np.ndarray, refine: bool = True, memo: dict | None = None) -> Patches:
+def build_patches(
+    bodies: Bodies,
+    position: np.ndarray,
+    quaternion: np.ndarray,
+    charge: np.ndarray,
+    refine: bool = True,
+    memo: dict | None = None,
+) -> Patches:
     """The patch set at the current positions (m) and orientations, refined near other bodies
     unless refine is False. `memo` carries the particle-frame layout between calls."""
     if bodies.meshed.size == 0:
         empty, none = np.zeros((0, 3)), np.zeros(0)
         index = np.zeros(0, dtype=np.int64)
-        return Patches(empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index,
-                       none, none, none)
+        return Patches(
+            empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index, none, none, none
+        )
     rot_t = np.transpose(rotation_matrices(quaternion[bodies.meshed]), (0, 2, 1))
     memo = {} if memo is None else memo
     coarse_body = bodies.coarse_body()
@@ -237,12 +281,19 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
         memo["coarse"] = _unit_patches(bodies, np.arange(bodies.coarse_count), 0)
     unit = memo["coarse"]
     coarse_position = position[bodies.meshed][coarse_body] + scale[:, None] * np.einsum(
-        "mij,mj->mi", rot_t[coarse_body], unit[1])
+        "mij,mj->mi", rot_t[coarse_body], unit[1]
+    )
     levels = np.zeros(bodies.coarse_count, dtype=np.int64)
     if refine:
         size = np.sqrt(4.0 / np.sqrt(3.0) * unit[3]) * scale
-        levels = refinement_levels(bodies, coarse_position, size, position[bodies.meshed],
-                                   bounding_radius(bodies), position[bodies.point])
+        levels = refinement_levels(
+            bodies,
+            coarse_position,
+            size,
+            position[bodies.meshed],
+            bounding_radius(bodies),
+            position[bodies.point],
+        )
     parent, centre, normal, unit_area, curvature = _unit_layout(bodies, levels, memo)
     body = coarse_body[parent]
     s = bodies.scale[body]
@@ -250,11 +301,16 @@ def build_patches(bodies: Bodies, position: np.ndarray, quaternion: np.ndarray,
     kt = bodies.kt[body]
     surface = np.bincount(body, weights=area, minlength=bodies.meshed.size)
     return Patches(
-        position=position[bodies.meshed][body] + s[:, None] * np.einsum("mij,mj->mi",
-                                                                        rot_t[body], centre),
-        normal=np.einsum("mij,mj->mi", rot_t[body], normal), area=area,
-        self_term=curvature / s * np.sqrt(area / np.pi) / 4.0, body=body,
-        body_start=np.searchsorted(body, np.arange(bodies.meshed.size + 1)), parent=parent,
-        kbar=(kt + 1.0) / 2.0, dkappa=1.0 - kt,
+        position=position[bodies.meshed][body]
+        + s[:, None] * np.einsum("mij,mj->mi", rot_t[body], centre),
+        normal=np.einsum("mij,mj->mi", rot_t[body], normal),
+        area=area,
+        self_term=curvature / s * np.sqrt(area / np.pi) / 4.0,
+        body=body,
+        body_start=np.searchsorted(body, np.arange(bodies.meshed.size + 1)),
+        parent=parent,
+        kbar=(kt + 1.0) / 2.0,
+        dkappa=1.0 - kt,
         free_density=(charge[bodies.meshed] / surface)[body],
-        frame=FramePatches(centre, normal, unit_area, curvature))
+        frame=FramePatches(centre, normal, unit_area, curvature),
+    )

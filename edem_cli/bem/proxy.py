@@ -37,8 +37,9 @@ def sphere_points(count: int) -> np.ndarray:
     i = np.arange(count) + 0.5
     polar = np.arccos(1.0 - 2.0 * i / count)
     azimuth = np.pi * (1.0 + 5.0**0.5) * i
-    return np.column_stack((np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar),
-                            np.cos(polar)))
+    return np.column_stack(
+        (np.cos(azimuth) * np.sin(polar), np.sin(azimuth) * np.sin(polar), np.cos(polar))
+    )
 
 
 def _fit(unit: np.ndarray, check: float, equivalent: float) -> np.ndarray:
@@ -73,10 +74,12 @@ class ProxyBackend(DirectBackend):
             b, c = pairs[:, 0], pairs[:, 1]
             fine = d < COARSE_FROM * np.maximum(radius[b], radius[c])
             self.level[b[fine], c[fine]] = self.level[c[fine], b[fine]] = 1
-            close = ((d < DOWN_CHECK * radius[b] + UP_CHECK * radius[c])
-                     | (d < DOWN_EQUIV * radius[b] + UP_EQUIV * radius[c])
-                     | (d < DOWN_CHECK * radius[c] + UP_CHECK * radius[b])
-                     | (d < DOWN_EQUIV * radius[c] + UP_EQUIV * radius[b]))
+            close = (
+                (d < DOWN_CHECK * radius[b] + UP_CHECK * radius[c])
+                | (d < DOWN_EQUIV * radius[b] + UP_EQUIV * radius[c])
+                | (d < DOWN_CHECK * radius[c] + UP_CHECK * radius[b])
+                | (d < DOWN_EQUIV * radius[c] + UP_EQUIV * radius[b])
+            )
             self.level[b[close], c[close]] = self.level[c[close], b[close]] = 0
         near = self.level == 0
         np.fill_diagonal(near, False)
@@ -88,28 +91,55 @@ class ProxyBackend(DirectBackend):
         """(B, K) downward equivalent charges from the far bodies' patch charges."""
         n = self.radius.size
         equivalents = []
-        for unit, fit, check_ratio in ((self.unit, self.up, UP_CHECK),
-                                       (self.coarse_unit, self.coarse_up, COARSE_CHECK)):
+        for unit, fit, check_ratio in (
+            (self.unit, self.up, UP_CHECK),
+            (self.coarse_unit, self.coarse_up, COARSE_CHECK),
+        ):
             check = np.empty((n, unit.shape[0]))
-            proxy.sphere_potential_from_own(*columns(position), charge, start, self.centre,
-                                            self.radius, unit, check_ratio, check)
-            where = (self.centre[:, None, :] + UP_EQUIV * self.radius[:, None, None]
-                     * unit[None, :, :]).reshape(-1, 3)
-            equivalents += [*columns(where),
-                            (check @ fit) * self.radius[:, None]]
+            proxy.sphere_potential_from_own(
+                *columns(position),
+                charge,
+                start,
+                self.centre,
+                self.radius,
+                unit,
+                check_ratio,
+                check,
+            )
+            where = (
+                self.centre[:, None, :] + UP_EQUIV * self.radius[:, None, None] * unit[None, :, :]
+            ).reshape(-1, 3)
+            equivalents += [*columns(where), (check @ fit) * self.radius[:, None]]
         check = np.empty((n, self.unit.shape[0]))
-        proxy.far_check_potential(self.centre, self.radius, self.unit, DOWN_CHECK, self.level,
-                                  *equivalents, check)
+        proxy.far_check_potential(
+            self.centre, self.radius, self.unit, DOWN_CHECK, self.level, *equivalents, check
+        )
         return (check @ self.down) * self.radius[:, None]
 
     def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
         out = np.empty(charge.size)
         charge = np.ascontiguousarray(charge)
-        proxy.near_normal_field(*columns(position), *columns(normal), charge, body, start,
-                                self.near_start, self.near_body, out)
-        proxy.local_normal_field(*columns(position), *columns(normal), body, self.centre,
-                                 self.radius, self._downward(position, charge, start),
-                                 self.unit, DOWN_EQUIV, out)
+        proxy.near_normal_field(
+            *columns(position),
+            *columns(normal),
+            charge,
+            body,
+            start,
+            self.near_start,
+            self.near_body,
+            out,
+        )
+        proxy.local_normal_field(
+            *columns(position),
+            *columns(normal),
+            body,
+            self.centre,
+            self.radius,
+            self._downward(position, charge, start),
+            self.unit,
+            DOWN_EQUIV,
+            out,
+        )
         return out
 
     def field_potential_others(self, position, charge, body, start):
@@ -120,15 +150,33 @@ class ProxyBackend(DirectBackend):
         patches = np.ascontiguousarray(position[:m])
         field, potential = np.zeros((charge.size, 3)), np.zeros(charge.size)
         near_field, near_potential = np.empty((m, 3)), np.empty(m)
-        proxy.near_field_potential(*columns(patches), charge[:m], body[:m], start[:n + 1],
-                                   self.near_start, self.near_body, near_field, near_potential)
-        proxy.local_field_potential(*columns(patches), body[:m], self.centre, self.radius,
-                                    self._downward(patches, charge[:m], start[:n + 1]),
-                                    self.unit, DOWN_EQUIV, near_field, near_potential)
+        proxy.near_field_potential(
+            *columns(patches),
+            charge[:m],
+            body[:m],
+            start[: n + 1],
+            self.near_start,
+            self.near_body,
+            near_field,
+            near_potential,
+        )
+        proxy.local_field_potential(
+            *columns(patches),
+            body[:m],
+            self.centre,
+            self.radius,
+            self._downward(patches, charge[:m], start[: n + 1]),
+            self.unit,
+            DOWN_EQUIV,
+            near_field,
+            near_potential,
+        )
         field[:m], potential[:m] = near_field, near_potential
         if charge.size > m:  # point charges: summed directly, both ways
-            coulomb.field_and_potential_at(*columns(position), *columns(position[m:]),
-                                           charge[m:], field, potential)
-            coulomb.field_and_potential_at(*columns(position[m:]), *columns(patches),
-                                           charge[:m], field[m:], potential[m:])
+            coulomb.field_and_potential_at(
+                *columns(position), *columns(position[m:]), charge[m:], field, potential
+            )
+            coulomb.field_and_potential_at(
+                *columns(position[m:]), *columns(patches), charge[:m], field[m:], potential[m:]
+            )
         return field, potential

@@ -26,10 +26,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from edem_cli.bem.layout import Bodies, Patches
 from edem_cli.bem.backends import columns
-from edem_cli.kernels.coulomb import (block_normal_field, normal_field,
-                                      rows_times_matrix_transposed)
+from edem_cli.bem.layout import Bodies, Patches
+from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix_transposed
 
 RESTART = 60
 BLAS_FROM = 4
@@ -69,10 +68,12 @@ class ShapeBlocks:
         for shape, kt in np.unique(key, axis=0):
             members = np.flatnonzero((bodies.shape == shape) & (bodies.kt == kt))
             mesh = bodies.meshes[int(shape)]
-            block = block_normal_field(*columns(mesh.centre), *columns(mesh.normal),
-                                       np.asarray(mesh.area))
-            block[np.diag_indices_from(block)] = (mesh.mean_curvature
-                                                  * np.sqrt(mesh.area / np.pi) / 4.0)
+            block = block_normal_field(
+                *columns(mesh.centre), *columns(mesh.normal), np.asarray(mesh.area)
+            )
+            block[np.diag_indices_from(block)] = (
+                mesh.mean_curvature * np.sqrt(mesh.area / np.pi) / 4.0
+            )
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
             self.groups.append((members, block, lu_factor(system, overwrite_a=True)))
@@ -81,7 +82,7 @@ class ShapeBlocks:
         the normalised particle-frame patches (so the same bits whenever it is built: resumed
         runs match) and kept up to REFINED_CACHE_BYTES, least recently used first out."""
 
-    def plan(self, patches: Patches) -> "SolvePlan":
+    def plan(self, patches: Patches) -> SolvePlan:
         return SolvePlan(self, patches)
 
     def refined_block(self, patches: Patches, body: int):
@@ -97,10 +98,12 @@ class ShapeBlocks:
             return self.refined[key]
         rows = slice(lo, hi)
         frame = patches.frame
-        block = block_normal_field(*columns(frame.centre[rows]), *columns(frame.normal[rows]),
-                                   frame.area[rows])
-        block[np.diag_indices_from(block)] = frame.curvature[rows] * np.sqrt(
-            frame.area[rows] / np.pi) / 4.0
+        block = block_normal_field(
+            *columns(frame.centre[rows]), *columns(frame.normal[rows]), frame.area[rows]
+        )
+        block[np.diag_indices_from(block)] = (
+            frame.curvature[rows] * np.sqrt(frame.area[rows] / np.pi) / 4.0
+        )
         kt = self.bodies.kt[body]
         system = (1.0 - kt) * block
         system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
@@ -131,10 +134,16 @@ class SolvePlan:
         for members, block, factors in blocks.groups:
             size = block.shape[0]
             coarse = members[~cached[members]]  # cached bodies are preconditioned exactly
-            self.groups.append((
-                (start[members][:, None] + np.arange(size)).ravel(),
-                (blocks.bodies.coarse_start[coarse][:, None] + np.arange(size)).ravel(),
-                plain[members].repeat(size), size, block, factors))
+            self.groups.append(
+                (
+                    (start[members][:, None] + np.arange(size)).ravel(),
+                    (blocks.bodies.coarse_start[coarse][:, None] + np.arange(size)).ravel(),
+                    plain[members].repeat(size),
+                    size,
+                    block,
+                    factors,
+                )
+            )
         plain |= cached  # summed with their own blocks
         self.refined_rows = np.flatnonzero(~plain[patches.body])
         self.coarse_count = blocks.bodies.coarse_count
@@ -153,10 +162,19 @@ class SolvePlan:
             out[rows] = apply_block(block, sigma[rows][None, :])[0]
         if self.refined_rows.size:
             part = np.empty(self.refined_rows.size)
-            normal_field(*columns(p.position), *columns(p.normal), sigma * p.area, p.body,
-                         p.body_start, self.refined_rows, True, part)
-            out[self.refined_rows] = part + p.self_term[self.refined_rows] * sigma[
-                self.refined_rows]
+            normal_field(
+                *columns(p.position),
+                *columns(p.normal),
+                sigma * p.area,
+                p.body,
+                p.body_start,
+                self.refined_rows,
+                True,
+                part,
+            )
+            out[self.refined_rows] = (
+                part + p.self_term[self.refined_rows] * sigma[self.refined_rows]
+            )
         return out
 
     def apply(self, backend, sigma: np.ndarray) -> np.ndarray:
@@ -168,8 +186,10 @@ class SolvePlan:
 
     def precondition(self, residual: np.ndarray) -> np.ndarray:
         p = self.patches
-        coarse = np.bincount(p.parent, weights=residual * p.area,
-                             minlength=self.coarse_count) / self.coarse_weight
+        coarse = (
+            np.bincount(p.parent, weights=residual * p.area, minlength=self.coarse_count)
+            / self.coarse_weight
+        )
         solved = np.zeros_like(coarse)
         for _, index, _, size, _, factors in self.groups:
             solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
@@ -179,8 +199,15 @@ class SolvePlan:
         return out
 
 
-def gmres(operator, preconditioner, rhs: np.ndarray, guess: np.ndarray, tolerance: float,
-          restart: int = RESTART, max_iterations: int = MAX_ITERATIONS):
+def gmres(
+    operator,
+    preconditioner,
+    rhs: np.ndarray,
+    guess: np.ndarray,
+    tolerance: float,
+    restart: int = RESTART,
+    max_iterations: int = MAX_ITERATIONS,
+):
     """Right-preconditioned restarted GMRES (Saad & Schultz 1986) with modified Gram-Schmidt
     and Givens rotations. A cycle ends on the Givens residual estimate; a restart recomputes
     the true residual. Returns (x, SolveReport)."""
@@ -214,7 +241,10 @@ def gmres(operator, preconditioner, rhs: np.ndarray, guess: np.ndarray, toleranc
                 basis[k + 1] = w / next_norm
             for i in range(k):
                 a, b = hessenberg[i, k], hessenberg[i + 1, k]
-                hessenberg[i, k], hessenberg[i + 1, k] = cs[i] * a + sn[i] * b, -sn[i] * a + cs[i] * b
+                hessenberg[i, k], hessenberg[i + 1, k] = (
+                    cs[i] * a + sn[i] * b,
+                    -sn[i] * a + cs[i] * b,
+                )
             denom = np.hypot(hessenberg[k, k], hessenberg[k + 1, k])
             cs[k], sn[k] = hessenberg[k, k] / denom, hessenberg[k + 1, k] / denom
             hessenberg[k, k], hessenberg[k + 1, k] = denom, 0.0

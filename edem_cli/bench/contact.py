@@ -58,13 +58,22 @@ def dense_gas(count: int, target_fraction: float = 0.5, seed: int = 3) -> Steppe
     volume = 4.0 / 3.0 * np.pi * np.prod(semi)
     side = (count * 4.0 / 3.0 * np.pi * semi[0] ** 3 / 0.25) ** (1.0 / 3.0)
     data = {
-        "name": "gas", "time": {"dt": DT, "steps": 1, "output_every": 10**6},
+        "name": "gas",
+        "time": {"dt": DT, "steps": 1, "output_every": 10**6},
         "contact": {"restitution": 0.9, "friction": 0.3, "allow_initial_overlap": True},
         "material": [MATERIAL],
-        "population": [{"count": count, "material": "bench", "seed": seed,
-                        "region": {"min": [0, 0, 0], "max": [side] * 3},
-                        "radius": float(np.prod(semi) ** (1 / 3)), "aspect_ratio": 2.0,
-                        "orientation": "random", "max_attempts": 100000}],
+        "population": [
+            {
+                "count": count,
+                "material": "bench",
+                "seed": seed,
+                "region": {"min": [0, 0, 0], "max": [side] * 3},
+                "radius": float(np.prod(semi) ** (1 / 3)),
+                "aspect_ratio": 2.0,
+                "orientation": "random",
+                "max_attempts": 100000,
+            }
+        ],
         "domain": {"min": [0, 0, 0], "max": [side] * 3, "periodic": [True] * 3},
     }
     stepper = _stepper(data)
@@ -111,11 +120,18 @@ def time_stepper(stepper: Stepper, steps: int, repeats: int) -> dict:
     median = statistics.median(times)
     n = stepper.state.count
     mean_contacts = float(np.mean(contacts))
-    return {"particles": n, "steps": steps, "repeats": repeats, "median_s": median,
-            "min_s": min(times), "max_s": max(times),
-            "particle_steps_per_s": n * steps / median, "contacts": mean_contacts,
-            "ns_per_contact": median / steps / max(mean_contacts, 1.0) * 1e9,
-            "ns_per_particle_step": median / (n * steps) * 1e9}
+    return {
+        "particles": n,
+        "steps": steps,
+        "repeats": repeats,
+        "median_s": median,
+        "min_s": min(times),
+        "max_s": max(times),
+        "particle_steps_per_s": n * steps / median,
+        "contacts": mean_contacts,
+        "ns_per_contact": median / steps / max(mean_contacts, 1.0) * 1e9,
+        "ns_per_particle_step": median / (n * steps) * 1e9,
+    }
 
 
 def liggghts_spheres(cells: int, steps: int, ranks: int = 1) -> float | None:
@@ -125,8 +141,7 @@ def liggghts_spheres(cells: int, steps: int, ranks: int = 1) -> float | None:
     mpirun = shutil.which("mpirun")
     if binary is None or (ranks > 1 and mpirun is None):
         return None
-    command = [binary] if ranks == 1 else [mpirun, "--allow-run-as-root", "-np", str(ranks),
-                                           binary]
+    command = [binary] if ranks == 1 else [mpirun, "--allow-run-as-root", "-np", str(ranks), binary]
     spacing = 0.98e-3
     side = cells * spacing
     script = f"""
@@ -160,8 +175,7 @@ run {steps}
         with open(path, "w") as handle:
             handle.write(script)
         start = time.perf_counter()
-        result = subprocess.run(command + ["-in", path], cwd=folder, capture_output=True,
-                                text=True)
+        result = subprocess.run([*command, "-in", path], cwd=folder, capture_output=True, text=True)
         elapsed = time.perf_counter() - start
         if result.returncode != 0:
             return None
@@ -180,10 +194,11 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     import numba
 
-    print(f"edem contact benchmark on {describe_host()}, numba threads "
-          f"{numba.get_num_threads()}")
-    print(f"{'case':<4} {'N':>7} {'contacts':>9} {'M p-steps/s':>12} {'ns/contact':>11} "
-          f"{'ns/p-step':>10} {'spread':>15}")
+    print(f"edem contact benchmark on {describe_host()}, numba threads {numba.get_num_threads()}")
+    print(
+        f"{'case':<4} {'N':>7} {'contacts':>9} {'M p-steps/s':>12} {'ns/contact':>11} "
+        f"{'ns/p-step':>10} {'spread':>15}"
+    )
     cases = args.cases.split(",")
     spheres = None
     for label in cases:
@@ -197,10 +212,13 @@ def main(argv: list[str] | None = None) -> None:
             else:
                 stepper = dense_gas(cells**3)
             row = time_stepper(stepper, args.steps, args.repeats)
-            print(f"{label:<4} {row['particles']:>7} {row['contacts']:>9.0f} "
-                  f"{row['particle_steps_per_s'] / 1e6:>12.3f} {row['ns_per_contact']:>11.1f} "
-                  f"{row['ns_per_particle_step']:>10.1f} "
-                  f"{row['min_s']:.3f}-{row['max_s']:.3f} s", flush=True)
+            print(
+                f"{label:<4} {row['particles']:>7} {row['contacts']:>9.0f} "
+                f"{row['particle_steps_per_s'] / 1e6:>12.3f} {row['ns_per_contact']:>11.1f} "
+                f"{row['ns_per_particle_step']:>10.1f} "
+                f"{row['min_s']:.3f}-{row['max_s']:.3f} s",
+                flush=True,
+            )
     if spheres is not None:
         compare_with_liggghts(spheres, args.steps, args.repeats)
 
@@ -213,8 +231,10 @@ def compare_with_liggghts(stepper: Stepper, steps: int, repeats: int) -> None:
     available = {ranks: liggghts_spheres(20, 1, ranks) is not None for ranks in (1, 2)}
     for ranks, found in available.items():
         if not found:
-            print(f"LIGGGHTS on {ranks} rank(s) not available (Debian packages liggghts "
-                  "and, for 2 ranks, openmpi-bin): no side-by-side run")
+            print(
+                f"LIGGGHTS on {ranks} rank(s) not available (Debian packages liggghts "
+                "and, for 2 ranks, openmpi-bin): no side-by-side run"
+            )
     ranks_run = [ranks for ranks, found in available.items() if found]
     if not ranks_run:
         return
@@ -229,10 +249,12 @@ def compare_with_liggghts(stepper: Stepper, steps: int, repeats: int) -> None:
             peers[ranks].append(liggghts_spheres(20, steps, ranks) or np.nan)
     for ranks, rates in peers.items():
         ratios = [m / p for m, p in zip(mine, rates)]
-        print(f"LIGGGHTS (a) at 8000 on {ranks} rank(s): {np.nanmedian(rates) / 1e6:.3f} M "
-              f"p-steps/s, edem {statistics.median(mine) / 1e6:.3f} M in the same rounds; "
-              f"edem/LIGGGHTS = {np.nanmedian(ratios):.2f} (rounds {np.nanmin(ratios):.2f}-"
-              f"{np.nanmax(ratios):.2f})")
+        print(
+            f"LIGGGHTS (a) at 8000 on {ranks} rank(s): {np.nanmedian(rates) / 1e6:.3f} M "
+            f"p-steps/s, edem {statistics.median(mine) / 1e6:.3f} M in the same rounds; "
+            f"edem/LIGGGHTS = {np.nanmedian(ratios):.2f} (rounds {np.nanmin(ratios):.2f}-"
+            f"{np.nanmax(ratios):.2f})"
+        )
 
 
 if __name__ == "__main__":

@@ -23,7 +23,6 @@ import argparse
 import os
 import resource
 import statistics
-import time
 
 import numpy as np
 
@@ -38,8 +37,9 @@ def _peak_gb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
 
 
-def _median_solves(solver: InducedCharge, position, quaternion, repeats: int, step: float,
-                   rng) -> tuple[float, float, float]:
+def _median_solves(
+    solver: InducedCharge, position, quaternion, repeats: int, step: float, rng
+) -> tuple[float, float, float]:
     """Median time (s), median and max GMRES iterations of `repeats` warm solves, moving
     every particle by `step` (m) in a random direction before each."""
     times, iterations = [], []
@@ -58,13 +58,15 @@ def case_point_charge(repeats: int) -> None:
         semi = np.array([[radius] * 3, [1e-9] * 3])
         position = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, radius * (1.0 + gap)]])
         quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
-        solver = InducedCharge(semi, np.array([0.0, charge]), np.array([2.5, 1.0]), 1.0,
-                               np.zeros(3), backend="direct")
+        solver = InducedCharge(
+            semi, np.array([0.0, charge]), np.array([2.5, 1.0]), 1.0, np.zeros(3), backend="direct"
+        )
         first = solver.solve(position, quaternion)
-        t, it, worst = _median_solves(solver, position, quaternion, repeats, 1e-4 * radius,
-                                      rng)
-        print(f"  1. d/R = {gap:<4}: {first.patches.count} patches, {t * 1e3:7.2f} ms per step "
-              f"(median of {repeats}), GMRES iterations median {it:g}, max {worst}")
+        t, it, worst = _median_solves(solver, position, quaternion, repeats, 1e-4 * radius, rng)
+        print(
+            f"  1. d/R = {gap:<4}: {first.patches.count} patches, {t * 1e3:7.2f} ms per step "
+            f"(median of {repeats}), GMRES iterations median {it:g}, max {worst}"
+        )
 
 
 def dilute_ellipsoids(count: int, volume_fraction: float, seed: int = 3):
@@ -87,8 +89,14 @@ def _many_bodies(count: int, backend: str, repeats: int, cold: bool) -> tuple:
     rng = np.random.default_rng(5)
     position, quaternion = dilute_ellipsoids(count, 0.02)
     charge = rng.uniform(-1.0, 1.0, count) * 1e-12
-    solver = InducedCharge(np.tile(SIZE, (count, 1)), charge, np.full(count, 2.5), 1.0,
-                           np.array([1e5, 0.0, 0.0]), backend=backend)
+    solver = InducedCharge(
+        np.tile(SIZE, (count, 1)),
+        charge,
+        np.full(count, 2.5),
+        1.0,
+        np.array([1e5, 0.0, 0.0]),
+        backend=backend,
+    )
     cold_solution = solver.solve(position, quaternion)
     warm = _median_solves(solver, position, quaternion, repeats, 1e-3 * SIZE[1], rng)
     return solver.bodies.coarse_count, cold_solution, warm
@@ -97,18 +105,26 @@ def _many_bodies(count: int, backend: str, repeats: int, cold: bool) -> tuple:
 def case_hundred(backends: list[str], repeats: int) -> None:
     for backend in backends:
         patches, cold, (t, it, worst) = _many_bodies(100, backend, repeats, True)
-        print(f"  2. {backend:6}: M = {patches}, cold {cold.seconds:6.2f} s "
-              f"({cold.report.iterations} iterations), warm {t:6.2f} s (iterations median "
-              f"{it:g}, max {worst}); peak memory {_peak_gb():.2f} GB")
+        print(
+            f"  2. {backend:6}: M = {patches}, cold {cold.seconds:6.2f} s "
+            f"({cold.report.iterations} iterations), warm {t:6.2f} s (iterations median "
+            f"{it:g}, max {worst}); peak memory {_peak_gb():.2f} GB"
+        )
 
 
 def case_scaling(backend: str, repeats: int) -> None:
     previous = None
     for count in (32, 63, 94, 126):
         patches, _, (t, it, _) = _many_bodies(count, backend, repeats, False)
-        ratio = "" if previous is None else f", x{t / previous[1]:.2f} for x{patches / previous[0]:.2f} M"
-        print(f"  3. {backend:6}: {count:4} bodies, M = {patches:6}: warm {t:6.2f} s "
-              f"({it:g} iterations){ratio}")
+        ratio = (
+            ""
+            if previous is None
+            else f", x{t / previous[1]:.2f} for x{patches / previous[0]:.2f} M"
+        )
+        print(
+            f"  3. {backend:6}: {count:4} bodies, M = {patches:6}: warm {t:6.2f} s "
+            f"({it:g} iterations){ratio}"
+        )
         previous = (patches, t)
 
 
@@ -118,8 +134,10 @@ def main() -> None:
     parser.add_argument("--backends", default="proxy", help="for case 2: proxy,fmm,direct")
     parser.add_argument("--repeats", type=int, default=5)
     args = parser.parse_args()
-    print(f"edem electrostatics benchmark on {describe_host()}, numba threads "
-          f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}")
+    print(
+        f"edem electrostatics benchmark on {describe_host()}, numba threads "
+        f"{os.environ.get('NUMBA_NUM_THREADS', 'default')}"
+    )
     cases = args.cases.split(",")
     if "1" in cases:
         case_point_charge(max(args.repeats, 5) * 4)

@@ -28,6 +28,13 @@ def lattice_case(cells_per_side: int, semi_axes, spacing, seed: int = 1) -> dict
     spacing = np.asarray(spacing, float)
     positions = (grid + 0.5) * spacing
     velocities = rng.normal(0.0, 0.01, positions.shape)
-    particles = [{"material": "bench", "semi_axes": list(semi_axes), "position": p.tolist(),
-                  "velocity": v.tolist()} for p, v in zip(positions, velocities)]
+    particles = [
+        {
+            "material": "bench",
+            "semi_axes": list(semi_axes),
+            "position": p.tolist(),
+            "velocity": v.tolist(),
+        }
+        for p, v in zip(positions, velocities)
+    ]
     return _case(f"lattice{n}", particles, n * spacing)

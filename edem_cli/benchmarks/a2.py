@@ -30,11 +30,18 @@ from pathlib import Path
 import numpy as np
 
 from edem_cli.benchmarks import references
-from edem_cli.benchmarks.common import (Result, electrostatics_defaults, mesh_cache,
-                                        new_figure, panel_label, save_figure, write_csv)
+from edem_cli.benchmarks.common import (
+    Result,
+    electrostatics_defaults,
+    mesh_cache,
+    new_figure,
+    panel_label,
+    save_figure,
+    write_csv,
+)
 
-B = 1.0e-3            # m, the short semi-axes b = c
-E0 = 1.0e5            # V/m
+B = 1.0e-3  # m, the short semi-axes b = c
+E0 = 1.0e5  # V/m
 DIRECTION = np.array([1.0, 1.0, 1.0])
 ORIENTATION = np.array([0.2, -0.3, 0.5, 0.7874007874011811])
 """A generic unit quaternion (x, y, z, w) for the spheroid."""
@@ -56,16 +63,27 @@ def build(aspect: float, kappa_p: float, kappa_m: float, patches: int = PATCHES)
 
     config = electrostatics_defaults()
     rotation = rotation_matrices(ORIENTATION[None, :])[0]
-    return InducedCharge(np.array([[aspect * B, B, B]]), np.zeros(1), np.array([kappa_p]),
-                         kappa_m, rotation.T @ (E0 * DIRECTION), patches, config.tolerance,
-                         config.backend, config.local_refinement, mesh_cache())
+    return InducedCharge(
+        np.array([[aspect * B, B, B]]),
+        np.zeros(1),
+        np.array([kappa_p]),
+        kappa_m,
+        rotation.T @ (E0 * DIRECTION),
+        patches,
+        config.tolerance,
+        config.backend,
+        config.local_refinement,
+        mesh_cache(),
+    )
 
 
 def normalised_reference(aspect, kappa_p: float, kappa_m: float) -> np.ndarray:
     """M_ref / (eps_m b^3 E0^2), particle frame, (3,) or (len(aspect), 3)."""
     scale = references.VACUUM_PERMITTIVITY * kappa_m * B**3 * E0**2
-    values = [references.ellipsoid_torque((a * B, B, B), kappa_p, kappa_m, E0 * DIRECTION)
-              for a in np.atleast_1d(aspect)]
+    values = [
+        references.ellipsoid_torque((a * B, B, B), kappa_p, kappa_m, E0 * DIRECTION)
+        for a in np.atleast_1d(aspect)
+    ]
     out = np.array(values) / scale
     return out[0] if np.ndim(aspect) == 0 else out
 
@@ -80,25 +98,33 @@ def compute(solver, kappa_m: float) -> np.ndarray:
     return rotation @ solution.torque[0] / scale
 
 
-def compare(aspect: int, torque: np.ndarray, patches: int, kappa_p: float,
-            kappa_m: float) -> dict:
+def compare(aspect: int, torque: np.ndarray, patches: int, kappa_p: float, kappa_m: float) -> dict:
     """The report row of one aspect ratio (see the module docstring for rel_error)."""
     ref = normalised_reference(float(aspect), kappa_p, kappa_m)
     scale = abs(ref[1]) if aspect != 1 else abs(normalised_reference(2.0, kappa_p, kappa_m)[1])
-    return {"a": int(aspect), "patches": int(patches), "computed": float(abs(torque[1])),
-            "reference": float(abs(ref[1])),
-            "rel_error": float(np.abs(torque - ref).max() / scale),
-            "kappa_p": kappa_p, "kappa_m": kappa_m, "requested_patches": TABLE1[aspect],
-            "M_x": float(torque[0]), "M_y": float(torque[1]), "M_z": float(torque[2]),
-            "tolerance": TOLERANCE}
+    return {
+        "a": int(aspect),
+        "patches": int(patches),
+        "computed": float(abs(torque[1])),
+        "reference": float(abs(ref[1])),
+        "rel_error": float(np.abs(torque - ref).max() / scale),
+        "kappa_p": kappa_p,
+        "kappa_m": kappa_m,
+        "requested_patches": TABLE1[aspect],
+        "M_x": float(torque[0]),
+        "M_y": float(torque[1]),
+        "M_z": float(torque[2]),
+        "tolerance": TOLERANCE,
+    }
 
 
 def _row(aspect: int, kappa_p: float, kappa_m: float) -> tuple[dict, float]:
     start = time.perf_counter()
     solver = build(float(aspect), kappa_p, kappa_m)
     setup = time.perf_counter() - start
-    row = compare(aspect, compute(solver, kappa_m), solver.bodies.meshes[0].area.size,
-                  kappa_p, kappa_m)
+    row = compare(
+        aspect, compute(solver, kappa_m), solver.bodies.meshes[0].area.size, kappa_p, kappa_m
+    )
     return row, setup
 
 
@@ -107,19 +133,39 @@ def plot(out: Path, rows: list[dict]) -> str:
     edem; (b) the graded error against a/b."""
     fig, (ax, err) = new_figure(2)
     curve = np.linspace(1.0, max(r["a"] for r in rows) + 0.2, 200)
-    ax.plot(curve, np.abs(normalised_reference(curve, KAPPA_P, KAPPA_M)[:, 1]), "k-",
-            label="Jones (1995), PHYSICS.md 7")
+    ax.plot(
+        curve,
+        np.abs(normalised_reference(curve, KAPPA_P, KAPPA_M)[:, 1]),
+        "k-",
+        label="Jones (1995), PHYSICS.md 7",
+    )
     for kappa_m, markers in ((1.0, ("o", "s")), (2.0, ("x", "+"))):
         sel = [r for r in rows if r["kappa_m"] == kappa_m]
         if not sel:
             continue
         a = [r["a"] for r in sel]
-        ax.plot(a, [abs(r["M_y"]) for r in sel], markers[0], mfc="none",
-                label=f"edem $|M_y|$, $\\kappa_m$ = {kappa_m:g}")
-        ax.plot(a, [abs(r["M_z"]) for r in sel], markers[1], mfc="none", ms=4,
-                label=f"edem $|M_z|$, $\\kappa_m$ = {kappa_m:g}")
-        err.plot(a, [100 * r["rel_error"] for r in sel], markers[0] + "-", mfc="none",
-                 label=f"$\\kappa_m$ = {kappa_m:g}")
+        ax.plot(
+            a,
+            [abs(r["M_y"]) for r in sel],
+            markers[0],
+            mfc="none",
+            label=f"edem $|M_y|$, $\\kappa_m$ = {kappa_m:g}",
+        )
+        ax.plot(
+            a,
+            [abs(r["M_z"]) for r in sel],
+            markers[1],
+            mfc="none",
+            ms=4,
+            label=f"edem $|M_z|$, $\\kappa_m$ = {kappa_m:g}",
+        )
+        err.plot(
+            a,
+            [100 * r["rel_error"] for r in sel],
+            markers[0] + "-",
+            mfc="none",
+            label=f"$\\kappa_m$ = {kappa_m:g}",
+        )
     ax.set_xlabel("a / b  (aspect ratio of the spheroid, b = c, 1)")
     ax.set_ylabel(r"$|M| / (\epsilon_m b^3 E_0^2)$  (1)")
     ax.legend(fontsize=8, loc="upper left", bbox_to_anchor=(0.0, 0.93))
@@ -135,21 +181,52 @@ def plot(out: Path, rows: list[dict]) -> str:
 
 def write_tables(out: Path, rows: list[dict]) -> list[str]:
     """a2_torque.csv (the figure's data) and a2_table1.csv (requested vs obtained patches)."""
-    keys = ["a", "kappa_p", "kappa_m", "patches", "M_x", "M_y", "M_z", "reference",
-            "rel_error"]
+    keys = ["a", "kappa_p", "kappa_m", "patches", "M_x", "M_y", "M_z", "reference", "rel_error"]
     lines = [[r[k] for k in keys] for r in rows]
     curve = np.linspace(1.0, 8.2, 37)
-    lines += [[float(a), KAPPA_P, KAPPA_M, None, float(m[0]), float(m[1]), float(m[2]),
-               float(abs(m[1])), None]
-              for a, m in zip(curve, normalised_reference(curve, KAPPA_P, KAPPA_M))]
-    header = ["a_over_b", "kappa_p", "kappa_m", "patches", "M_x_hat", "M_y_hat", "M_z_hat",
-              "M_y_hat_reference_abs", "rel_error"]
-    table = [[r["a"], r["requested_patches"], r["patches"],
-              round(100.0 * (r["patches"] / r["requested_patches"] - 1.0), 2)]
-             for r in rows if r["kappa_m"] == KAPPA_M]
-    return [write_csv(out / "a2_torque.csv", header, lines),
-            write_csv(out / "a2_table1.csv", ["a_over_b", "patches_table1", "patches_edem",
-                                              "difference_percent"], table)]
+    lines += [
+        [
+            float(a),
+            KAPPA_P,
+            KAPPA_M,
+            None,
+            float(m[0]),
+            float(m[1]),
+            float(m[2]),
+            float(abs(m[1])),
+            None,
+        ]
+        for a, m in zip(curve, normalised_reference(curve, KAPPA_P, KAPPA_M))
+    ]
+    header = [
+        "a_over_b",
+        "kappa_p",
+        "kappa_m",
+        "patches",
+        "M_x_hat",
+        "M_y_hat",
+        "M_z_hat",
+        "M_y_hat_reference_abs",
+        "rel_error",
+    ]
+    table = [
+        [
+            r["a"],
+            r["requested_patches"],
+            r["patches"],
+            round(100.0 * (r["patches"] / r["requested_patches"] - 1.0), 2),
+        ]
+        for r in rows
+        if r["kappa_m"] == KAPPA_M
+    ]
+    return [
+        write_csv(out / "a2_torque.csv", header, lines),
+        write_csv(
+            out / "a2_table1.csv",
+            ["a_over_b", "patches_table1", "patches_edem", "difference_percent"],
+            table,
+        ),
+    ]
 
 
 def run(out: Path, quick: bool = False) -> Result:
@@ -167,16 +244,34 @@ def run(out: Path, quick: bool = False) -> Result:
     max_error = max(r["rel_error"] for r in rows)
     passed = all(r["rel_error"] <= TOLERANCE for r in rows)
     worst = max(rows, key=lambda r: r["rel_error"])
-    headline = (f"torque within {100 * max_error:.2f}% (worst a = {worst['a']}), "
-                f"a = {aspects[0]}..{aspects[-1]}, Table 1 patch counts within "
-                f"{max(abs(r['patches'] / r['requested_patches'] - 1) for r in rows) * 100:.1f}%")
+    headline = (
+        f"torque within {100 * max_error:.2f}% (worst a = {worst['a']}), "
+        f"a = {aspects[0]}..{aspects[-1]}, Table 1 patch counts within "
+        f"{max(abs(r['patches'] / r['requested_patches'] - 1) for r in rows) * 100:.1f}%"
+    )
     files = [plot(out, rows), *write_tables(out, rows)]
-    details = {"b_m": B, "E0_V_per_m": E0, "orientation": ORIENTATION,
-               "normalisation": "M / (eps0 kappa_m b^3 E0^2)",
-               "grading": "max_k |M_k - M_ref,k| / |M_ref,y| <= 1% (a = 1: over |M_ref,y|(a=2))",
-               "table1": [{"a": r["a"], "requested": r["requested_patches"],
-                           "obtained": r["patches"]} for r in rows if r["kappa_m"] == KAPPA_M],
-               "setup_seconds": setup}
-    return Result("a2", "A.2 dielectric spheroid in a uniform field: torque", passed,
-                  TOLERANCE, max_error, rows, headline, details, files,
-                  time.perf_counter() - start)
+    details = {
+        "b_m": B,
+        "E0_V_per_m": E0,
+        "orientation": ORIENTATION,
+        "normalisation": "M / (eps0 kappa_m b^3 E0^2)",
+        "grading": "max_k |M_k - M_ref,k| / |M_ref,y| <= 1% (a = 1: over |M_ref,y|(a=2))",
+        "table1": [
+            {"a": r["a"], "requested": r["requested_patches"], "obtained": r["patches"]}
+            for r in rows
+            if r["kappa_m"] == KAPPA_M
+        ],
+        "setup_seconds": setup,
+    }
+    return Result(
+        "a2",
+        "A.2 dielectric spheroid in a uniform field: torque",
+        passed,
+        TOLERANCE,
+        max_error,
+        rows,
+        headline,
+        details,
+        files,
+        time.perf_counter() - start,
+    )

@@ -44,19 +44,19 @@ import numpy as np
 from edem_cli.benchmarks.common import Result
 from edem_cli.benchmarks.references import VACUUM_PERMITTIVITY
 
-RADIUS = 0.5e-3           # m
-DENSITY = 2500.0          # kg/m^3
-YOUNGS = 7.0e10           # Pa
+RADIUS = 0.5e-3  # m
+DENSITY = 2500.0  # kg/m^3
+YOUNGS = 7.0e10  # Pa
 POISSON = 0.25
 RESTITUTION = 0.9
-V0 = 0.1                  # m/s, relative approach speed
-F_HAT = 0.25              # dimensionless attraction at contact, original stiffness
-GAP_HAT = 0.25            # initial gap / delta0
-T_HAT = 8.0               # compared window, t / t0
+V0 = 0.1  # m/s, relative approach speed
+F_HAT = 0.25  # dimensionless attraction at contact, original stiffness
+GAP_HAT = 0.25  # initial gap / delta0
+T_HAT = 8.0  # compared window, t / t0
 CHIS, CHIS_QUICK = (0.1, 0.01), (0.01,)
-TOLERANCE = 0.02          # modified runs must collapse within this
-SEPARATION = 0.05         # unmodified runs must deviate by more than this
-GRID = 2001               # points of the common t_hat grid
+TOLERANCE = 0.02  # modified runs must collapse within this
+SEPARATION = 0.05  # unmodified runs must deviate by more than this
+GRID = 2001  # points of the common t_hat grid
 DEVIATIONS = ("max_overlap_deviation", "max_velocity_deviation")
 
 
@@ -67,18 +67,26 @@ def scales(chi: float) -> dict[str, float]:
     e_star = chi * YOUNGS / (2.0 * (1.0 - POISSON**2))
     r_star = RADIUS / 2.0
     delta0 = (m_star * V0**2 / (e_star * math.sqrt(r_star))) ** 0.4
-    return {"m_star": m_star, "e_star": e_star, "r_star": r_star, "delta0": delta0,
-            "t0": delta0 / V0, "F0": m_star * V0**2 / delta0}
+    return {
+        "m_star": m_star,
+        "e_star": e_star,
+        "r_star": r_star,
+        "delta0": delta0,
+        "t0": delta0 / V0,
+        "F0": m_star * V0**2 / delta0,
+    }
 
 
 def charge() -> float:
     """|q| (C) with F_E = q^2 / (4 pi eps0 (2R)^2) = F_HAT F0 at contact (chi = 1)."""
-    return math.sqrt(F_HAT * scales(1.0)["F0"] * 4.0 * math.pi * VACUUM_PERMITTIVITY
-                     * (2.0 * RADIUS) ** 2)
+    return math.sqrt(
+        F_HAT * scales(1.0)["F0"] * 4.0 * math.pi * VACUUM_PERMITTIVITY * (2.0 * RADIUS) ** 2
+    )
 
 
-def case_data(chi: float, charge_scale: float = 1.0, charged: bool = True,
-              name: str | None = None) -> dict:
+def case_data(
+    chi: float, charge_scale: float = 1.0, charged: bool = True, name: str | None = None
+) -> dict:
     """The case (raw TOML data) of one run: the spheres GAP_HAT delta0 apart, approaching at
     v0, for T_HAT t0 of their own scales; charges +-q times charge_scale (0 if not charged)."""
     s = scales(chi)
@@ -90,12 +98,20 @@ def case_data(chi: float, charge_scale: float = 1.0, charged: bool = True,
         "time": {"dt": "auto", "duration": T_HAT * s["t0"], "output_every": 1},
         "contact": {"restitution": RESTITUTION, "friction": 0.0, "stiffness_scale": chi},
         "electrostatics": {"enabled": True},
-        "material": [{"name": "glass", "density": DENSITY, "youngs_modulus": YOUNGS,
-                      "poisson_ratio": POISSON, "permittivity": 1.0}],
-        "particle": [{**sphere, "position": [-x, 0.0, 0.0], "velocity": [V0 / 2, 0.0, 0.0],
-                      "charge": q},
-                     {**sphere, "position": [x, 0.0, 0.0], "velocity": [-V0 / 2, 0.0, 0.0],
-                      "charge": -q}]}
+        "material": [
+            {
+                "name": "glass",
+                "density": DENSITY,
+                "youngs_modulus": YOUNGS,
+                "poisson_ratio": POISSON,
+                "permittivity": 1.0,
+            }
+        ],
+        "particle": [
+            {**sphere, "position": [-x, 0.0, 0.0], "velocity": [V0 / 2, 0.0, 0.0], "charge": q},
+            {**sphere, "position": [x, 0.0, 0.0], "velocity": [-V0 / 2, 0.0, 0.0], "charge": -q},
+        ],
+    }
 
 
 def build(data: dict, unmodified: bool = False):
@@ -131,9 +147,14 @@ def simulate(data: dict, unmodified: bool = False) -> dict:
     for k in range(1, sim.steps + 1):
         stepper.step()
         record(k)
-    return {"t_hat": np.arange(sim.steps + 1) * sim.dt / s["t0"], "delta_hat": delta / s["delta0"],
-            "v_hat": speed / V0, "dt": sim.dt, "steps": sim.steps,
-            "electric_force_scale": sim.electric_force_scale}
+    return {
+        "t_hat": np.arange(sim.steps + 1) * sim.dt / s["t0"],
+        "delta_hat": delta / s["delta0"],
+        "v_hat": speed / V0,
+        "dt": sim.dt,
+        "steps": sim.steps,
+        "electric_force_scale": sim.electric_force_scale,
+    }
 
 
 def alpha(restitution: float) -> float:
@@ -158,23 +179,35 @@ def reference(t_hat: np.ndarray) -> dict:
             force -= 4.0 / 3.0 * d**1.5 + damping * d**0.25 * v
         return [v, force]
 
-    solution = solve_ivp(rhs, (0.0, t_hat[-1]), [-GAP_HAT, 1.0], method="DOP853",
-                         t_eval=t_hat, rtol=1e-10, atol=1e-12, max_step=0.01)
+    solution = solve_ivp(
+        rhs,
+        (0.0, t_hat[-1]),
+        [-GAP_HAT, 1.0],
+        method="DOP853",
+        t_eval=t_hat,
+        rtol=1e-10,
+        atol=1e-12,
+        max_step=0.01,
+    )
     return {"delta_hat": np.maximum(solution.y[0], 0.0), "v_hat": solution.y[1]}
 
 
 def on_grid(run: dict, grid: np.ndarray) -> dict:
     """A run's curves on the common grid: overlap clipped at 0, velocity as is."""
-    return {"delta_hat": np.maximum(np.interp(grid, run["t_hat"], run["delta_hat"]), 0.0),
-            "v_hat": np.interp(grid, run["t_hat"], run["v_hat"])}
+    return {
+        "delta_hat": np.maximum(np.interp(grid, run["t_hat"], run["delta_hat"]), 0.0),
+        "v_hat": np.interp(grid, run["t_hat"], run["v_hat"]),
+    }
 
 
 def compare(curves: dict, original: dict) -> tuple[float, float]:
     """(max_overlap_deviation, max_velocity_deviation) of curves against the original."""
     overlap = np.abs(curves["delta_hat"] - original["delta_hat"]).max()
     velocity = np.abs(curves["v_hat"] - original["v_hat"]).max()
-    return (float(overlap / original["delta_hat"].max()),
-            float(velocity / np.abs(original["v_hat"]).max()))
+    return (
+        float(overlap / original["delta_hat"].max()),
+        float(velocity / np.abs(original["v_hat"]).max()),
+    )
 
 
 def plot(out: Path, grid: np.ndarray, curves: dict, chis, kind: str) -> str:
@@ -184,13 +217,23 @@ def plot(out: Path, grid: np.ndarray, curves: dict, chis, kind: str) -> str:
 
     fig, axes = new_figure(2)
     extra = "uncharged" if kind == "unmodified" else "B4 ODE"
-    styles = [("original", "-", "k", "original stiffness (chi = 1)", 2.0),
-              (extra, ":", "0.55" if extra == "uncharged" else "r",
-               "original, uncharged" if extra == "uncharged" else "B4 integrated (scipy)", 1.5)]
-    styles += [(f"reduced_{kind} chi={chi:g}", "--", f"C{k}", f"chi = {chi:g}, {kind} F_E", 1.5)
-               for k, chi in enumerate(chis)]
-    for ax, key, label in zip(axes, ("delta_hat", "v_hat"),
-                              (r"$\delta_N / \delta_0$  (1)", r"$v_{rel,n} / v_0$  (1)")):
+    styles = [
+        ("original", "-", "k", "original stiffness (chi = 1)", 2.0),
+        (
+            extra,
+            ":",
+            "0.55" if extra == "uncharged" else "r",
+            "original, uncharged" if extra == "uncharged" else "B4 integrated (scipy)",
+            1.5,
+        ),
+    ]
+    styles += [
+        (f"reduced_{kind} chi={chi:g}", "--", f"C{k}", f"chi = {chi:g}, {kind} F_E", 1.5)
+        for k, chi in enumerate(chis)
+    ]
+    for ax, key, label in zip(
+        axes, ("delta_hat", "v_hat"), (r"$\delta_N / \delta_0$  (1)", r"$v_{rel,n} / v_0$  (1)")
+    ):
         for name, style, color, legend, width in styles:
             ax.plot(grid, curves[name][key], style, color=color, lw=width, label=legend)
         ax.set_xlabel(r"$t / t_0$,  $t_0 = \delta_0 / v_0$  (1)")
@@ -212,8 +255,10 @@ def run(out: Path, quick: bool = False) -> Result:
 
     start = time.perf_counter()
     grid = np.linspace(0.0, T_HAT, GRID)
-    runs = {"original": simulate(case_data(1.0)),
-            "uncharged": simulate(case_data(1.0, charged=False))}
+    runs = {
+        "original": simulate(case_data(1.0)),
+        "uncharged": simulate(case_data(1.0, charged=False)),
+    }
     chis = CHIS_QUICK if quick else CHIS
     for chi in chis:
         runs[f"reduced_unmodified chi={chi:g}"] = simulate(case_data(chi), unmodified=True)
@@ -226,36 +271,70 @@ def run(out: Path, quick: bool = False) -> Result:
         for kind in ("reduced_unmodified", "reduced_modified"):
             name = f"{kind} chi={chi:g}"
             overlap, velocity = compare(curves[name], original)
-            rows.append({"case": kind, "chi": chi, "max_overlap_deviation": overlap,
-                         "max_velocity_deviation": velocity,
-                         "steps_ratio": runs[name]["dt"] / runs["original"]["dt"],
-                         "steps": runs[name]["steps"], "dt": runs[name]["dt"],
-                         "electric_force_scale": runs[name]["electric_force_scale"]})
+            rows.append(
+                {
+                    "case": kind,
+                    "chi": chi,
+                    "max_overlap_deviation": overlap,
+                    "max_velocity_deviation": velocity,
+                    "steps_ratio": runs[name]["dt"] / runs["original"]["dt"],
+                    "steps": runs[name]["steps"],
+                    "dt": runs[name]["dt"],
+                    "electric_force_scale": runs[name]["electric_force_scale"],
+                }
+            )
     modified = [r for r in rows if r["case"] == "reduced_modified"]
     unmodified = [r for r in rows if r["case"] == "reduced_unmodified"]
-    max_error = max(max(r["max_overlap_deviation"], r["max_velocity_deviation"])
-                    for r in modified)
-    least_off = min(min(r["max_overlap_deviation"], r["max_velocity_deviation"])
-                    for r in unmodified)
+    max_error = max(max(r["max_overlap_deviation"], r["max_velocity_deviation"]) for r in modified)
+    least_off = min(
+        min(r["max_overlap_deviation"], r["max_velocity_deviation"]) for r in unmodified
+    )
     passed = max_error <= TOLERANCE and least_off > SEPARATION
     s = scales(1.0)
     details = {
-        "parameters": {"radius_m": RADIUS, "density_kg_m3": DENSITY, "youngs_modulus_Pa": YOUNGS,
-                       "poisson_ratio": POISSON, "restitution": RESTITUTION, "v0_m_s": V0,
-                       "charge_C": charge(), "F_E_hat_at_contact": F_HAT, "gap_hat": GAP_HAT,
-                       "t_hat_window": T_HAT, "delta0_original_m": s["delta0"],
-                       "t0_original_s": s["t0"], "delta0_over_R": s["delta0"] / RADIUS},
+        "parameters": {
+            "radius_m": RADIUS,
+            "density_kg_m3": DENSITY,
+            "youngs_modulus_Pa": YOUNGS,
+            "poisson_ratio": POISSON,
+            "restitution": RESTITUTION,
+            "v0_m_s": V0,
+            "charge_C": charge(),
+            "F_E_hat_at_contact": F_HAT,
+            "gap_hat": GAP_HAT,
+            "t_hat_window": T_HAT,
+            "delta0_original_m": s["delta0"],
+            "t0_original_s": s["t0"],
+            "delta0_over_R": s["delta0"] / RADIUS,
+        },
         "grading": f"modified: both deviations <= {TOLERANCE:g}; unmodified: both > "
-                   f"{SEPARATION:g}; steps_ratio = dt_reduced / dt_original (dt auto)",
+        f"{SEPARATION:g}; steps_ratio = dt_reduced / dt_original (dt auto)",
         "original": {"dt": runs["original"]["dt"], "steps": runs["original"]["steps"]},
         "original_vs_B4_ode": dict(zip(DEVIATIONS, compare(curves["B4 ODE"], original))),
         "uncharged_vs_original": dict(zip(DEVIATIONS, compare(curves["uncharged"], original))),
-        "least_unmodified_deviation": least_off}
-    files = [plot(out, grid, curves, chis, "unmodified"), plot(out, grid, curves, chis, "modified"),
-             *b_output.write_tables(out, grid, curves, chis), *b_output.write_cases(out, chis)]
+        "least_unmodified_deviation": least_off,
+    }
+    files = [
+        plot(out, grid, curves, chis, "unmodified"),
+        plot(out, grid, curves, chis, "modified"),
+        *b_output.write_tables(out, grid, curves, chis),
+        *b_output.write_cases(out, chis),
+    ]
     smallest = min(modified, key=lambda r: r["chi"])
-    headline = (f"modified collapses within {100 * max_error:.2f}%, unmodified off by >= "
-                f"{100 * least_off:.0f}% (chi = {', '.join(f'{c:g}' for c in chis)}; "
-                f"{smallest['steps_ratio']:.3g}x fewer steps at chi = {smallest['chi']:g})")
-    return Result("b", "B reduced stiffness: head-on charged collision", passed, TOLERANCE,
-                  max_error, rows, headline, details, files, time.perf_counter() - start)
+    headline = (
+        f"modified collapses within {100 * max_error:.2f}%, unmodified off by >= "
+        f"{100 * least_off:.0f}% (chi = {', '.join(f'{c:g}' for c in chis)}; "
+        f"{smallest['steps_ratio']:.3g}x fewer steps at chi = {smallest['chi']:g})"
+    )
+    return Result(
+        "b",
+        "B reduced stiffness: head-on charged collision",
+        passed,
+        TOLERANCE,
+        max_error,
+        rows,
+        headline,
+        details,
+        files,
+        time.perf_counter() - start,
+    )

@@ -23,8 +23,9 @@ def write_tables(out: Path, grid: np.ndarray, curves: dict, chis) -> list[str]:
         data = [grid]
         for name in columns:
             data += [curves[name]["delta_hat"], curves[name]["v_hat"]]
-        names.append(write_csv(out / f"b_fig{number}_{kind}.csv", header,
-                               np.column_stack(data).tolist()))
+        names.append(
+            write_csv(out / f"b_fig{number}_{kind}.csv", header, np.column_stack(data).tolist())
+        )
     return names
 
 
@@ -39,20 +40,26 @@ def write_cases(out: Path, chis) -> list[str]:
         body = case_to_toml(validate_case(data, "benchmark b"))
         return "".join(f"# {line}\n" for line in note.splitlines()) + body
 
-    files = {"b_original.toml": text(case_data(1.0, name="validate_b_original"),
-                                     "Benchmark B (edem validate b): original stiffness. "
-                                     "Repeat with: edem run b_original.toml")}
+    files = {
+        "b_original.toml": text(
+            case_data(1.0, name="validate_b_original"),
+            "Benchmark B (edem validate b): original stiffness. "
+            "Repeat with: edem run b_original.toml",
+        )
+    }
     for chi in chis:
         stem = f"b_chi{chi:g}"
         files[f"{stem}_modified.toml"] = text(
             case_data(chi, name=f"validate_{stem}_modified"),
             f"Benchmark B: reduced stiffness chi = {chi:g}; edem scales the "
-            "electrostatic force by chi^(2/5) (draft eq. B6).")
+            "electrostatic force by chi^(2/5) (draft eq. B6).",
+        )
         files[f"{stem}_unmodified.toml"] = text(
-            case_data(chi, charge_scale=chi ** -0.2, name=f"validate_{stem}_unmodified"),
+            case_data(chi, charge_scale=chi**-0.2, name=f"validate_{stem}_unmodified"),
             f"Benchmark B: reduced stiffness chi = {chi:g}, electrostatic force NOT corrected.\n"
             "edem validate builds the modified case and sets Simulation.electric_force_scale "
-            "= 1;\nthis file gets the same force from charges times chi^(-1/5) (F ~ q1 q2).")
+            "= 1;\nthis file gets the same force from charges times chi^(-1/5) (F ~ q1 q2).",
+        )
     for name, body in files.items():
         (out / name).write_text(body, encoding="utf-8")
     return list(files)

@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -38,12 +38,18 @@ class Result:
 
     def as_json(self) -> dict:
         """The report.json entry: the contract keys first, then the extras."""
-        return {"name": self.name, "passed": bool(self.passed),
-                "tolerance": _number(float(self.tolerance)),
-                "max_rel_error": _number(float(self.max_rel_error)),
-                "rows": [{k: _number(v) for k, v in row.items()} for row in self.rows],
-                "title": self.title, "headline": self.headline, "seconds": round(self.seconds, 3),
-                "files": list(self.files), "details": _plain(self.details)}
+        return {
+            "name": self.name,
+            "passed": bool(self.passed),
+            "tolerance": _number(float(self.tolerance)),
+            "max_rel_error": _number(float(self.max_rel_error)),
+            "rows": [{k: _number(v) for k, v in row.items()} for row in self.rows],
+            "title": self.title,
+            "headline": self.headline,
+            "seconds": round(self.seconds, 3),
+            "files": list(self.files),
+            "details": _plain(self.details),
+        }
 
 
 def _number(value):
@@ -73,8 +79,12 @@ def write_csv(path: Path, header: Sequence[str], rows: Iterable[Sequence]) -> st
         writer = csv.writer(handle)
         writer.writerow(header)
         for row in rows:
-            writer.writerow(["" if v is None else (f"{v:.10g}" if isinstance(v, float) else v)
-                             for v in (_number(x) for x in row)])
+            writer.writerow(
+                [
+                    "" if v is None else (f"{v:.10g}" if isinstance(v, float) else v)
+                    for v in (_number(x) for x in row)
+                ]
+            )
     return path.name
 
 

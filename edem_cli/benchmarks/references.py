@@ -8,8 +8,8 @@ from scipy.special import elliprd
 
 VACUUM_PERMITTIVITY = 8.8541878128e-12  # F/m (CODATA 2018)
 
-_SERIES_TOL = 1e-15   # relative bound on the truncated tail (asked for: 1e-12)
-_BLOCK = 4096         # series terms evaluated per pass (bounds memory for d/R -> 0)
+_SERIES_TOL = 1e-15  # relative bound on the truncated tail (asked for: 1e-12)
+_BLOCK = 4096  # series terms evaluated per pass (bounds memory for d/R -> 0)
 
 
 def _sphere_series(d, radius, kappa_p, kappa_m):
@@ -77,8 +77,9 @@ def depolarization_factors(semi_axes):
     if min(a, b, c) <= 0.0:
         raise ValueError(f"semi-axes must be positive, got {tuple(semi_axes)}")
     sq = np.array([a, b, c]) ** 2
-    return np.array([a * b * c / 3.0 * elliprd(sq[(k + 1) % 3], sq[(k + 2) % 3], sq[k])
-                     for k in range(3)])
+    return np.array(
+        [a * b * c / 3.0 * elliprd(sq[(k + 1) % 3], sq[(k + 2) % 3], sq[k]) for k in range(3)]
+    )
 
 
 def ellipsoid_dipole(semi_axes, kappa_p, kappa_m, field):

@@ -21,8 +21,12 @@ from edem_cli.config.models import RUN_NAME_PATTERN, Case
 from edem_cli.errors import CaseError
 
 MAX_REPORTED_ERRORS = 6
-ALTERNATIVE_KEYS = {"steps": "duration", "duration": "steps", "orientation": "euler",
-                    "euler": "orientation"}
+ALTERNATIVE_KEYS = {
+    "steps": "duration",
+    "duration": "steps",
+    "orientation": "euler",
+    "euler": "orientation",
+}
 """Keys that exclude each other within one table: an override of one drops the other, so
 `--set time.steps=500` works on a case that gives time.duration."""
 
@@ -32,8 +36,10 @@ def parse_toml(text: str, source: str) -> dict:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise CaseError(f"{source}: TOML syntax error: {exc}. Fix the file at that line and "
-                        "column (see https://toml.io for the syntax).") from None
+        raise CaseError(
+            f"{source}: TOML syntax error: {exc}. Fix the file at that line and "
+            "column (see https://toml.io for the syntax)."
+        ) from None
 
 
 def read_case_data(path: Path) -> dict:
@@ -65,8 +71,10 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
         key, sep, raw = item.partition("=")
         key = key.strip()
         if not sep or not key:
-            raise CaseError(f"--set {item!r}: expected KEY=VALUE with a dotted KEY, for example "
-                            "--set time.steps=500 or --set particle.0.charge=1e-15")
+            raise CaseError(
+                f"--set {item!r}: expected KEY=VALUE with a dotted KEY, for example "
+                "--set time.steps=500 or --set particle.0.charge=1e-15"
+            )
         parts = key.split(".")
         node: Any = data
         for depth, part in enumerate(parts):
@@ -74,8 +82,10 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
             where = ".".join(parts[:depth]) or "the case"
             if isinstance(node, list):
                 if not part.isdigit() or int(part) >= len(node):
-                    raise CaseError(f"--set {key}: {where} is a list of {len(node)} entries; "
-                                    f"use an index from 0 to {len(node) - 1}, not {part!r}")
+                    raise CaseError(
+                        f"--set {key}: {where} is a list of {len(node)} entries; "
+                        f"use an index from 0 to {len(node) - 1}, not {part!r}"
+                    )
                 index = int(part)
                 if last:
                     node[index] = parse_override_value(raw)
@@ -86,13 +96,17 @@ def apply_overrides(data: dict, overrides: list[str]) -> dict:
                     node[part] = parse_override_value(raw)
                     node.pop(ALTERNATIVE_KEYS.get(part, ""), None)
                 elif part not in node and parts[depth + 1].isdigit():
-                    raise CaseError(f"--set {key}: the case has no {part!r} entries to index; "
-                                    f"add a [[{part}]] table to the case file first")
+                    raise CaseError(
+                        f"--set {key}: the case has no {part!r} entries to index; "
+                        f"add a [[{part}]] table to the case file first"
+                    )
                 else:
                     node = node.setdefault(part, {})
             else:
-                raise CaseError(f"--set {key}: {where} is a value, not a table or list, so it "
-                                f"has no key {part!r}")
+                raise CaseError(
+                    f"--set {key}: {where} is a value, not a table or list, so it "
+                    f"has no key {part!r}"
+                )
     return data
 
 
@@ -109,10 +123,9 @@ def _data_path(data: Any, loc: tuple, error_type: str) -> tuple[tuple, Any]:
     path: list = []
     node = data
     for position, item in enumerate(loc):
-        if isinstance(node, dict) and item in node:
-            node = node[item]
-            path.append(item)
-        elif isinstance(node, list) and isinstance(item, int) and item < len(node):
+        if (isinstance(node, dict) and item in node) or (
+            isinstance(node, list) and isinstance(item, int) and item < len(node)
+        ):
             node = node[item]
             path.append(item)
         elif position == len(loc) - 1 and error_type == "missing":
@@ -137,8 +150,12 @@ def _allowed_keys(parent_path: tuple) -> list[str]:
     for item in parent_path:
         if isinstance(item, int):
             continue
-        models = [sub for model in models if item in model.model_fields
-                  for sub in _unwrap_models(model.model_fields[item].annotation)]
+        models = [
+            sub
+            for model in models
+            if item in model.model_fields
+            for sub in _unwrap_models(model.model_fields[item].annotation)
+        ]
     return sorted({name for model in models for name in model.model_fields})
 
 
@@ -167,7 +184,7 @@ def format_validation_error(exc: ValidationError, data: dict, source: str) -> st
         if line not in lines[key]:
             lines[key].append(line)
     merged = []
-    for key, alternatives in lines.items():
+    for alternatives in lines.values():
         first = alternatives[0]
         rest = [alt.split(": ", 1)[-1] for alt in alternatives[1:]]
         merged.append(first + "".join(f"; or {r}" for r in rest))
@@ -199,9 +216,11 @@ def load_case(path: Path, overrides: list[str] | None = None) -> tuple[Case, dic
     data = apply_overrides(read_case_data(path), overrides or [])
     if "name" not in data:
         if not RUN_NAME_PATTERN.fullmatch(path.stem):
-            raise CaseError(f"{path}: the case has no name, and its file name {path.stem!r} is "
-                            "not a plain folder name to use instead; add name = \"...\" "
-                            "(letters, digits, '.', '_', '-') to the case file")
+            raise CaseError(
+                f"{path}: the case has no name, and its file name {path.stem!r} is "
+                'not a plain folder name to use instead; add name = "..." '
+                "(letters, digits, '.', '_', '-') to the case file"
+            )
         data["name"] = path.stem
     return validate_case(data, str(path)), data
 

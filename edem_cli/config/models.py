@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Literal, Union
+from typing import Annotated, Literal
 
 from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
 
@@ -41,7 +41,7 @@ class FieldSection(Strict):
 
 
 class Time(Strict):
-    dt: Union[PositiveFloat, Literal["auto"]] = "auto"
+    dt: PositiveFloat | Literal["auto"] = "auto"
     """Time step in s, or "auto" for a fraction of the Rayleigh time (see derived.py)."""
     steps: Annotated[int, Field(ge=0)] | None = None
     duration: NonNegativeFloat | None = None
@@ -50,10 +50,12 @@ class Time(Strict):
     checkpoint_every: Annotated[int, Field(ge=1)] = 10000
 
     @model_validator(mode="after")
-    def _one_length(self) -> "Time":
+    def _one_length(self) -> Time:
         if (self.steps is None) == (self.duration is None):
-            raise ValueError("give exactly one of time.steps (a whole number >= 0) or "
-                             "time.duration (seconds >= 0)")
+            raise ValueError(
+                "give exactly one of time.steps (a whole number >= 0) or "
+                "time.duration (seconds >= 0)"
+            )
         return self
 
 
@@ -124,7 +126,7 @@ class Particle(Strict):
         return None if q is None else _normalised_quaternion(q)
 
     @model_validator(mode="after")
-    def _one_orientation(self) -> "Particle":
+    def _one_orientation(self) -> Particle:
         if self.orientation is not None and self.euler is not None:
             raise ValueError("give orientation (quaternion) or euler (angles), not both")
         return self
@@ -141,7 +143,7 @@ class Uniform(Strict):
     max: float
 
     @model_validator(mode="after")
-    def _ordered(self) -> "Uniform":
+    def _ordered(self) -> Uniform:
         if not self.min <= self.max:
             raise ValueError(f"min ({self.min}) must not exceed max ({self.max})")
         return self
@@ -167,8 +169,9 @@ def _number_as_constant(value):
     return value
 
 
-Distribution = Annotated[Union[Constant, Uniform, Normal, LogNormal],
-                         Field(discriminator="distribution")]
+Distribution = Annotated[
+    Constant | Uniform | Normal | LogNormal, Field(discriminator="distribution")
+]
 ScalarOrDistribution = Annotated[Distribution, BeforeValidator(_number_as_constant)]
 
 
@@ -179,10 +182,11 @@ class Region(Strict):
     max: Vector3
 
     @model_validator(mode="after")
-    def _ordered(self) -> "Region":
+    def _ordered(self) -> Region:
         if not all(lo < hi for lo, hi in zip(self.min, self.max)):
-            raise ValueError(f"every component of min {list(self.min)} must be below max "
-                             f"{list(self.max)}")
+            raise ValueError(
+                f"every component of min {list(self.min)} must be below max {list(self.max)}"
+            )
         return self
 
 
@@ -246,13 +250,15 @@ class Case(Strict):
     @classmethod
     def _plain_folder_name(cls, name: str) -> str:
         if not RUN_NAME_PATTERN.fullmatch(name):
-            raise ValueError("the run name must be a plain folder name: letters, digits, '.', "
-                             "'_' and '-', starting with a letter or digit, at most 200 "
-                             "characters")
+            raise ValueError(
+                "the run name must be a plain folder name: letters, digits, '.', "
+                "'_' and '-', starting with a letter or digit, at most 200 "
+                "characters"
+            )
         return name
 
     @model_validator(mode="after")
-    def _cross_references(self) -> "Case":
+    def _cross_references(self) -> Case:
         names = [m.name for m in self.material]
         duplicates = sorted({n for n in names if names.count(n) > 1})
         if duplicates:
@@ -261,13 +267,16 @@ class Case(Strict):
         for section in ("particle", "population", "wall"):
             for index, item in enumerate(getattr(self, section)):
                 if item.material not in known:
-                    raise ValueError(f"{section}[{index}].material = {item.material!r} is not a "
-                                     f"defined material; defined: {sorted(known)}")
+                    raise ValueError(
+                        f"{section}[{index}].material = {item.material!r} is not a "
+                        f"defined material; defined: {sorted(known)}"
+                    )
         if not self.particle and not self.population:
             raise ValueError("the case has no particles: add [[particle]] or [[population]]")
-        if (self.domain is not None and any(self.domain.periodic)
-                and self.electrostatics.enabled):
-            raise ValueError("electrostatics in a periodic domain is not supported yet: set "
-                             "electrostatics.enabled = false or domain.periodic = "
-                             "[false, false, false]")
+        if self.domain is not None and any(self.domain.periodic) and self.electrostatics.enabled:
+            raise ValueError(
+                "electrostatics in a periodic domain is not supported yet: set "
+                "electrostatics.enabled = false or domain.periodic = "
+                "[false, false, false]"
+            )
         return self

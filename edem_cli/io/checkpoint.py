@@ -33,14 +33,26 @@ class Checkpoint:
     edem_version: str
 
 
-def write_checkpoint(path: Path, state: ParticleState,
-                     stages: dict[str, dict[str, np.ndarray]], dt: float, case_toml: str) -> None:
+def write_checkpoint(
+    path: Path,
+    state: ParticleState,
+    stages: dict[str, dict[str, np.ndarray]],
+    dt: float,
+    case_toml: str,
+) -> None:
     """Atomically write `state` and the stages' arrays to `path`."""
     temporary = path.with_name(path.name + ".tmp")
     with h5py.File(temporary, "w") as file:
-        file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
-                           "edem_version": __version__, "step": state.step, "dt": dt,
-                           "case_toml": case_toml})
+        file.attrs.update(
+            {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "edem_version": __version__,
+                "step": state.step,
+                "dt": dt,
+                "case_toml": case_toml,
+            }
+        )
         group = file.create_group("state")
         for name, array in state.arrays().items():
             group.create_dataset(name, data=array)
@@ -59,14 +71,23 @@ def read_checkpoint(path: Path) -> Checkpoint:
         if file.attrs.get("format") != FORMAT:
             raise ValueError(f"{path} is not an edem checkpoint")
         if int(file.attrs["format_version"]) != FORMAT_VERSION:
-            raise ValueError(f"{path} has checkpoint format version "
-                             f"{file.attrs['format_version']}; this edem reads {FORMAT_VERSION}")
+            raise ValueError(
+                f"{path} has checkpoint format version "
+                f"{file.attrs['format_version']}; this edem reads {FORMAT_VERSION}"
+            )
         arrays = {name: np.asarray(dataset[()]) for name, dataset in file["state"].items()}
         state = ParticleState(**arrays, step=int(file.attrs["step"]))
-        stages = {stage: {name: np.asarray(dataset[()]) for name, dataset in group.items()}
-                  for stage, group in file.items() if stage != "state"}
+        stages = {
+            stage: {name: np.asarray(dataset[()]) for name, dataset in group.items()}
+            for stage, group in file.items()
+            if stage != "state"
+        }
         if "contacts" not in stages:
             raise ValueError(f"{path} has no contact list")
-        return Checkpoint(state=state, stages=stages, dt=float(file.attrs["dt"]),
-                          case_toml=str(file.attrs["case_toml"]),
-                          edem_version=str(file.attrs["edem_version"]))
+        return Checkpoint(
+            state=state,
+            stages=stages,
+            dt=float(file.attrs["dt"]),
+            case_toml=str(file.attrs["case_toml"]),
+            edem_version=str(file.attrs["edem_version"]),
+        )

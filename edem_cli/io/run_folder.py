@@ -31,25 +31,33 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
     holding anything edem did not write; refuse --resume without checkpoint and trajectory."""
     where = repr(str(folder))
     if resume and overwrite:
-        raise CaseError("--resume and --overwrite exclude each other: resume continues the run "
-                        "in the folder, overwrite discards it")
+        raise CaseError(
+            "--resume and --overwrite exclude each other: resume continues the run "
+            "in the folder, overwrite discards it"
+        )
     if folder.exists() and not folder.is_dir():
         raise CaseError(f"run folder {where} exists and is not a folder")
     entries = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
     if resume:
         missing = [name for name in ("checkpoint.h5", "trajectory.h5") if name not in entries]
         if missing:
-            raise CaseError(f"--resume: {where} has no {' or '.join(missing)} to resume from; "
-                            "run without --resume to start the run")
+            raise CaseError(
+                f"--resume: {where} has no {' or '.join(missing)} to resume from; "
+                "run without --resume to start the run"
+            )
     elif entries and not overwrite:
-        raise CaseError(f"run folder {where} already exists; add --resume to continue it, "
-                        "--overwrite to replace it, or choose another folder with --out")
+        raise CaseError(
+            f"run folder {where} already exists; add --resume to continue it, "
+            "--overwrite to replace it, or choose another folder with --out"
+        )
     elif entries:
         foreign = [name for name in entries if name not in RUN_FILES]
         if foreign:
-            raise CaseError(f"--overwrite: {where} holds files that edem did not write "
-                            f"({', '.join(foreign[:5])}); refusing to delete them. Choose "
-                            "another folder with --out.")
+            raise CaseError(
+                f"--overwrite: {where} holds files that edem did not write "
+                f"({', '.join(foreign[:5])}); refusing to delete them. Choose "
+                "another folder with --out."
+            )
 
 
 def clear(folder: Path) -> None:
@@ -67,22 +75,28 @@ def resumable_checkpoint(folder: Path, case_toml: str):
     try:
         checkpoint = read_checkpoint(path)
     except (OSError, ValueError, KeyError) as exc:
-        raise CaseError(f"--resume: {str(path)!r} cannot be read as an edem checkpoint "
-                        f"({exc}); it may be damaged. Start again with --overwrite.") from None
+        raise CaseError(
+            f"--resume: {str(path)!r} cannot be read as an edem checkpoint "
+            f"({exc}); it may be damaged. Start again with --overwrite."
+        ) from None
     stored, new = parse_toml(checkpoint.case_toml, "checkpoint"), parse_toml(case_toml, "case")
     for data in (stored, new):
         for key in RESUMABLE_KEYS:
             data.get("time", {}).pop(key, None)
     changed = _differences(stored, new)
     if changed:
-        raise CaseError(f"--resume: the case differs from the checkpointed run in "
-                        f"{', '.join(changed)}; only time.steps or time.duration may change. "
-                        "Start a new run (another --out, or --overwrite) for a changed case.")
+        raise CaseError(
+            f"--resume: the case differs from the checkpointed run in "
+            f"{', '.join(changed)}; only time.steps or time.duration may change. "
+            "Start a new run (another --out, or --overwrite) for a changed case."
+        )
     try:
         frame_count(folder)
     except (OSError, KeyError) as exc:
-        raise CaseError(f"--resume: {str(folder / 'trajectory.h5')!r} cannot be read as an edem "
-                        f"trajectory ({exc}); start again with --overwrite.") from None
+        raise CaseError(
+            f"--resume: {str(folder / 'trajectory.h5')!r} cannot be read as an edem "
+            f"trajectory ({exc}); start again with --overwrite."
+        ) from None
     return checkpoint
 
 

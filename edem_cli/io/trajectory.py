@@ -26,11 +26,23 @@ from edem_cli.state import ParticleState
 
 FORMAT = "edem-trajectory"
 FORMAT_VERSION = 1
-ENERGY_NAMES = ("kinetic_translational", "kinetic_rotational", "elastic", "electrostatic",
-                "gravitational")
+ENERGY_NAMES = (
+    "kinetic_translational",
+    "kinetic_rotational",
+    "elastic",
+    "electrostatic",
+    "gravitational",
+)
 STATIC_FIELDS = ("semi_axes", "mass", "inertia", "charge", "permittivity", "material")
-VECTOR_FIELDS = ("position", "velocity", "angular_velocity", "force_contact", "force_electric",
-                 "torque_contact", "torque_electric")
+VECTOR_FIELDS = (
+    "position",
+    "velocity",
+    "angular_velocity",
+    "force_contact",
+    "force_electric",
+    "torque_contact",
+    "torque_electric",
+)
 
 
 def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
@@ -48,13 +60,26 @@ class TrajectoryWriter:
         self.frames = file["frames"]
 
     @classmethod
-    def create(cls, path: Path, state: ParticleState, dt: float, case_toml: str,
-               surface: dict[str, np.ndarray] | None = None) -> "TrajectoryWriter":
+    def create(
+        cls,
+        path: Path,
+        state: ParticleState,
+        dt: float,
+        case_toml: str,
+        surface: dict[str, np.ndarray] | None = None,
+    ) -> TrajectoryWriter:
         """A new, empty trajectory for the particles of `state`; `surface` (see the module
         docstring) adds the surface-charge datasets."""
         file = h5py.File(path, "w")
-        file.attrs.update({"format": FORMAT, "format_version": FORMAT_VERSION,
-                           "edem_version": __version__, "case_toml": case_toml, "dt": dt})
+        file.attrs.update(
+            {
+                "format": FORMAT,
+                "format_version": FORMAT_VERSION,
+                "edem_version": __version__,
+                "case_toml": case_toml,
+                "dt": dt,
+            }
+        )
         particles = file.create_group("particles")
         for name in STATIC_FIELDS:
             particles.create_dataset(name, data=getattr(state, name))
@@ -63,32 +88,42 @@ class TrajectoryWriter:
         for name, dtype in (("step", np.int64), ("time", np.float64)):
             frames.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(256,))
         for name in VECTOR_FIELDS:
-            frames.create_dataset(name, shape=(0, n, 3), maxshape=(None, n, 3),
-                                  dtype=np.float64, chunks=(1, n, 3))
-        frames.create_dataset("quaternion", shape=(0, n, 4), maxshape=(None, n, 4),
-                              dtype=np.float64, chunks=(1, n, 4))
+            frames.create_dataset(
+                name, shape=(0, n, 3), maxshape=(None, n, 3), dtype=np.float64, chunks=(1, n, 3)
+            )
+        frames.create_dataset(
+            "quaternion", shape=(0, n, 4), maxshape=(None, n, 4), dtype=np.float64, chunks=(1, n, 4)
+        )
         energy = frames.create_group("energy")
         for name in ENERGY_NAMES:
-            energy.create_dataset(name, shape=(0,), maxshape=(None,), dtype=np.float64,
-                                  chunks=(256,))
+            energy.create_dataset(
+                name, shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,)
+            )
         if surface is not None:
             group = file.create_group("surface")
             for name, value in surface.items():
                 group.create_dataset(name, data=value)
             count = int(surface["patch_start"][-1])
-            frames.create_dataset("surface_charge", shape=(0, count), maxshape=(None, count),
-                                  dtype=np.float64, chunks=(1, max(count, 1)))
+            frames.create_dataset(
+                "surface_charge",
+                shape=(0, count),
+                maxshape=(None, count),
+                dtype=np.float64,
+                chunks=(1, max(count, 1)),
+            )
         return cls(file)
 
     @classmethod
-    def reopen(cls, path: Path, keep_through_step: int, output_every: int,
-               case_toml: str) -> "TrajectoryWriter":
+    def reopen(
+        cls, path: Path, keep_through_step: int, output_every: int, case_toml: str
+    ) -> TrajectoryWriter:
         """Reopen for a resumed run: keep frames up to `keep_through_step`, except an
         off-cadence final frame at that step (an uninterrupted run would not have it)."""
         file = h5py.File(path, "r+")
         steps = file["frames/step"][:]
         keep = (steps < keep_through_step) | (
-            (steps == keep_through_step) & (steps % output_every == 0))
+            (steps == keep_through_step) & (steps % output_every == 0)
+        )
         count = int(np.count_nonzero(keep))
         if count and not keep[:count].all():
             file.close()
@@ -121,8 +156,13 @@ class TrajectoryWriter:
     def last_step(self) -> int | None:
         return int(self.frames["step"][-1]) if self.frame_count else None
 
-    def append(self, state: ParticleState, time: float, energies: dict[str, float],
-               surface_charge: np.ndarray | None = None) -> None:
+    def append(
+        self,
+        state: ParticleState,
+        time: float,
+        energies: dict[str, float],
+        surface_charge: np.ndarray | None = None,
+    ) -> None:
         """Write the current state as the next frame."""
         t = self.frame_count
         self._resize(t + 1)

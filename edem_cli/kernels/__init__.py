@@ -23,6 +23,5 @@ import numba
 FUSED_MULTIPLY_ADD = {"contract"}
 """numba fastmath flags of the per-step kernels: FMA contraction only."""
 
-if "NUMBA_THREADING_LAYER" not in os.environ and \
-        "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]

@@ -34,8 +34,9 @@ def _separation(position, i, j, k, box_length, inverse_box, periodic):
 
 
 @njit(cache=True, parallel=True)
-def within_skin_along_centre_line(pairs, position, quaternion, semi_axes, is_sphere, skin,
-                                  box_length, periodic):
+def within_skin_along_centre_line(
+    pairs, position, quaternion, semi_axes, is_sphere, skin, box_length, periodic
+):
     """Per candidate pair (P, 2) of the bounding-sphere search, whether it is kept: True for
     a sphere pair (the bounding test is then exact), else whether the gap along the centre
     line (module docstring) is below skin (m). Positions (N, 3) m, quaternions (N, 4), semi-axes
@@ -53,12 +54,15 @@ def within_skin_along_centre_line(pairs, position, quaternion, semi_axes, is_sph
         centre_line = (d0, d1, d2)
         dist2 = d0 * d0 + d1 * d1 + d2 * d2
         # half_width is homogeneous, h(d) = |d| h(e): g < skin reads as below, times |d|.
-        reach = (half_width(rotation_rows((quaternion[i, 0], quaternion[i, 1], quaternion[i, 2],
-                                         quaternion[i, 3])),
-                          (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2]), centre_line)
-                 + half_width(rotation_rows((quaternion[j, 0], quaternion[j, 1],
-                                           quaternion[j, 2], quaternion[j, 3])),
-                            (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2]), centre_line))
+        reach = half_width(
+            rotation_rows((quaternion[i, 0], quaternion[i, 1], quaternion[i, 2], quaternion[i, 3])),
+            (semi_axes[i, 0], semi_axes[i, 1], semi_axes[i, 2]),
+            centre_line,
+        ) + half_width(
+            rotation_rows((quaternion[j, 0], quaternion[j, 1], quaternion[j, 2], quaternion[j, 3])),
+            (semi_axes[j, 0], semi_axes[j, 1], semi_axes[j, 2]),
+            centre_line,
+        )
         keep[p] = dist2 < reach + skin * np.sqrt(dist2)
     return keep
 
@@ -73,16 +77,22 @@ def motion_squared(displacement_squared, q, q_ref, rotation_reach):
     # 1 - (q . q_ref)^2 by Lagrange's identity, |q|^2 |p|^2 - (q . p)^2 = sum_{k<l}
     # (q_k p_l - q_l p_k)^2: no cancellation for small angles, never below zero.
     p = q_ref
-    sine2 = ((q[0] * p[1] - q[1] * p[0]) ** 2 + (q[0] * p[2] - q[2] * p[0]) ** 2
-             + (q[0] * p[3] - q[3] * p[0]) ** 2 + (q[1] * p[2] - q[2] * p[1]) ** 2
-             + (q[1] * p[3] - q[3] * p[1]) ** 2 + (q[2] * p[3] - q[3] * p[2]) ** 2)
+    sine2 = (
+        (q[0] * p[1] - q[1] * p[0]) ** 2
+        + (q[0] * p[2] - q[2] * p[0]) ** 2
+        + (q[0] * p[3] - q[3] * p[0]) ** 2
+        + (q[1] * p[2] - q[2] * p[1]) ** 2
+        + (q[1] * p[3] - q[3] * p[1]) ** 2
+        + (q[2] * p[3] - q[3] * p[2]) ** 2
+    )
     bound = np.sqrt(displacement_squared) + rotation_reach * np.sqrt(sine2)
     return bound * bound
 
 
 @njit(cache=True)
-def max_motion_squared(position, quaternion, reference, reference_quaternion, rotation_reach,
-                       box_length, periodic):
+def max_motion_squared(
+    position, quaternion, reference, reference_quaternion, rotation_reach, box_length, periodic
+):
     """max_n m_n^2 (m^2) over the particles (motion_squared), minimum image on periodic axes;
     inf if any reference is NaN (never built)."""
     worst = 0.0
@@ -94,11 +104,17 @@ def max_motion_squared(position, quaternion, reference, reference_quaternion, ro
             if periodic[k]:
                 d = minimum_image_component(d, box_length[k], inverse_box[k])
             d2 += d * d
-        m2 = motion_squared(d2, (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
-                                 quaternion[n, 3]),
-                            (reference_quaternion[n, 0], reference_quaternion[n, 1],
-                             reference_quaternion[n, 2], reference_quaternion[n, 3]),
-                            rotation_reach[n])
+        m2 = motion_squared(
+            d2,
+            (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3]),
+            (
+                reference_quaternion[n, 0],
+                reference_quaternion[n, 1],
+                reference_quaternion[n, 2],
+                reference_quaternion[n, 3],
+            ),
+            rotation_reach[n],
+        )
         if not m2 <= worst:
             worst = m2 if m2 == m2 else np.inf
     return worst

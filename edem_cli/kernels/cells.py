@@ -96,10 +96,13 @@ def _forward_ranges(cell_index, dims, periodic, start, ranges):
     cells is visited once, from one of the two (a periodic axis has at least 3 cells, so
     +1 and -1 never reach the same cell; an axis of one cell has offset 0 only). Cells
     consecutive in the flat order share a range."""
-    cell = (cell_index // (dims[1] * dims[2]), (cell_index // dims[2]) % dims[1],
-            cell_index % dims[2])
+    cell = (
+        cell_index // (dims[1] * dims[2]),
+        (cell_index // dims[2]) % dims[1],
+        cell_index % dims[2],
+    )
     count = 0
-    for dx in range(0, 2):
+    for dx in range(2):
         x = _neighbour_coordinate(cell[0], dx, dims[0], periodic[0])
         if x < 0:
             continue
@@ -122,8 +125,22 @@ def _forward_ranges(cell_index, dims, periodic, start, ranges):
 
 
 @njit(cache=True)
-def _scan_chunks(first, last, sorted_position, sorted_radius, pad, box_length, periodic,
-                 dims, sorted_cell, order, start, offset, pairs, store):
+def _scan_chunks(
+    first,
+    last,
+    sorted_position,
+    sorted_radius,
+    pad,
+    box_length,
+    periodic,
+    dims,
+    sorted_cell,
+    order,
+    start,
+    offset,
+    pairs,
+    store,
+):
     """Count (store False) or write (store True) the pairs within reach found from the
     particles at places first..last-1 (chunks of CHUNKS) of the cell-sorted order: with the
     later members of their own cell and the members of the forward cells (_forward_ranges),
@@ -136,9 +153,11 @@ def _scan_chunks(first, last, sorted_position, sorted_radius, pad, box_length, p
     leaves them as they are, and no candidate takes a branch before its outcome."""
     n = sorted_position.shape[0]
     ranges = np.empty((13, 2), dtype=np.int64)
-    inverse_box = (1.0 / box_length[0] if periodic[0] else 0.0,
-                   1.0 / box_length[1] if periodic[1] else 0.0,
-                   1.0 / box_length[2] if periodic[2] else 0.0)
+    inverse_box = (
+        1.0 / box_length[0] if periodic[0] else 0.0,
+        1.0 / box_length[1] if periodic[1] else 0.0,
+        1.0 / box_length[2] if periodic[2] else 0.0,
+    )
     for c in range(first, last):
         current = -1
         n_ranges = 0
@@ -149,8 +168,11 @@ def _scan_chunks(first, last, sorted_position, sorted_radius, pad, box_length, p
                 n_ranges = _forward_ranges(cell, dims, periodic, start, ranges)
                 current = cell
             i = order[place]
-            xi, yi, zi = sorted_position[place, 0], sorted_position[place, 1], \
-                sorted_position[place, 2]
+            xi, yi, zi = (
+                sorted_position[place, 0],
+                sorted_position[place, 1],
+                sorted_position[place, 2],
+            )
             ri = sorted_radius[place] + pad
             row = offset[place] if store else 0
             count = 0
@@ -221,13 +243,21 @@ def sphere_pairs(position, radius, pad, box_min, box_length, periodic, parallel=
     if n < 2:
         return np.empty((0, 2), dtype=np.int64)
     cell_edge = 2.0 * radius.max() + pad
-    dims, cell_of, order, start = _cell_grid(position, box_min, box_length, periodic,
-                                             cell_edge)
+    dims, cell_of, order, start = _cell_grid(position, box_min, box_length, periodic, cell_edge)
     scan = _scan_parallel if parallel else _scan_serial
     offset = np.zeros(n + 1, dtype=np.int64)
-    arguments = (np.ascontiguousarray(position[order]), np.ascontiguousarray(radius[order]),
-                 float(pad), np.asarray(box_length, dtype=np.float64), periodic, dims,
-                 np.ascontiguousarray(cell_of[order]), order, start, offset)
+    arguments = (
+        np.ascontiguousarray(position[order]),
+        np.ascontiguousarray(radius[order]),
+        float(pad),
+        np.asarray(box_length, dtype=np.float64),
+        periodic,
+        dims,
+        np.ascontiguousarray(cell_of[order]),
+        order,
+        start,
+        offset,
+    )
     scan(*arguments, np.empty((0, 2), dtype=np.int64), False)
     np.cumsum(offset, out=offset)
     pairs = np.empty((offset[-1], 2), dtype=np.int64)

@@ -16,8 +16,13 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels import FUSED_MULTIPLY_ADD
-from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
-                                             mean_curvature, pair_contact_inverse)
+from edem_cli.kernels.ellipsoid_pair import (
+    OVERLAPPING,
+    PATHOLOGICAL,
+    SEPARATED,
+    mean_curvature,
+    pair_contact_inverse,
+)
 from edem_cli.kernels.hertz import contact_force
 from edem_cli.kernels.quaternion import to_body_frame, to_inertial_frame
 
@@ -30,6 +35,7 @@ RUNS = 8
 """Parallel work items, each a run of CHUNKS // RUNS chunks: one call per run rather than
 per chunk, since every call of a kernel with array arguments costs two atomic reference
 counts per array."""
+
 
 @njit(cache=True, inline="always")
 def half_width(r, s, n):
@@ -50,8 +56,17 @@ def _cross(a, b):
 @njit(cache=True, inline="always")
 def stored_rows(rotation, n):
     """Row n of a (N, 9) rotation-rows array as a 9-tuple."""
-    return (rotation[n, 0], rotation[n, 1], rotation[n, 2], rotation[n, 3], rotation[n, 4],
-            rotation[n, 5], rotation[n, 6], rotation[n, 7], rotation[n, 8])
+    return (
+        rotation[n, 0],
+        rotation[n, 1],
+        rotation[n, 2],
+        rotation[n, 3],
+        rotation[n, 4],
+        rotation[n, 5],
+        rotation[n, 6],
+        rotation[n, 7],
+        rotation[n, 8],
+    )
 
 
 @njit(cache=True, inline="always")
@@ -77,12 +92,43 @@ def _particle_range(start_i, c):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FUSED_MULTIPLY_ADD)
-def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation, velocity,
-                        omega_in, semi_axes, inverse_semi_axes, bounding, is_sphere,
-                        inverse_smallest, mass, material, e_star, g_star, tangential_damping,
-                        box_length, periodic, alpha, mu, dt, model, tau1, tau2, history,
-                        second_force, second_torque, overlap, status, first_force, first_torque,
-                        chunk):
+def _pair_forces_chunks(
+    first,
+    last,
+    pairs,
+    start_i,
+    slot_j,
+    position,
+    rotation,
+    velocity,
+    omega_in,
+    semi_axes,
+    inverse_semi_axes,
+    bounding,
+    is_sphere,
+    inverse_smallest,
+    mass,
+    material,
+    e_star,
+    g_star,
+    tangential_damping,
+    box_length,
+    periodic,
+    alpha,
+    mu,
+    dt,
+    model,
+    tau1,
+    tau2,
+    history,
+    second_force,
+    second_torque,
+    overlap,
+    status,
+    first_force,
+    first_torque,
+    chunk,
+):
     """Contact forces of the candidate pairs (P, 2) in chunks first..last-1 (of CHUNKS): chunk
     c holds the particles of _particle_range and the pairs start_i[n]..start_i[n + 1] - 1 in
     which they are the first member (the list is sorted by i).
@@ -158,10 +204,24 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                         if half_width(ri, si, d) + half_width(rj, sj, d) > dist2:
                             # Centre-line projections overlap: the exact test (ellipsoid_pair).
                             state, delta, n, mid, h1, h2, t1, t2 = pair_contact_inverse(
-                                ri, si, (inverse_semi_axes[i, 0], inverse_semi_axes[i, 1],
-                                         inverse_semi_axes[i, 2]),
-                                rj, sj, (inverse_semi_axes[j, 0], inverse_semi_axes[j, 1],
-                                         inverse_semi_axes[j, 2]), d, tau1[p], tau2[p])
+                                ri,
+                                si,
+                                (
+                                    inverse_semi_axes[i, 0],
+                                    inverse_semi_axes[i, 1],
+                                    inverse_semi_axes[i, 2],
+                                ),
+                                rj,
+                                sj,
+                                (
+                                    inverse_semi_axes[j, 0],
+                                    inverse_semi_axes[j, 1],
+                                    inverse_semi_axes[j, 2],
+                                ),
+                                d,
+                                tau1[p],
+                                tau2[p],
+                            )
                             tau1[p] = t1
                             tau2[p] = t2
                             r_star = 1.0 / (h1 + h2)
@@ -188,25 +248,42 @@ def _pair_forces_chunks(first, last, pairs, start_i, slot_j, position, rotation,
                     # Both arms lie along n: x_C - x_i = l_i n and x_C - x_j = -l_j n with
                     # l = radius - delta/2, so the two cross products become one.
                     lever_i, lever_j = bounding[i] - 0.5 * delta, bounding[j] - 0.5 * delta
-                    spin = (lever_i * omega_in[i, 0] + lever_j * omega_in[j, 0],
-                            lever_i * omega_in[i, 1] + lever_j * omega_in[j, 1],
-                            lever_i * omega_in[i, 2] + lever_j * omega_in[j, 2])
+                    spin = (
+                        lever_i * omega_in[i, 0] + lever_j * omega_in[j, 0],
+                        lever_i * omega_in[i, 1] + lever_j * omega_in[j, 1],
+                        lever_i * omega_in[i, 2] + lever_j * omega_in[j, 2],
+                    )
                     turn = _cross(spin, n)
-                    v_rel = (velocity[i, 0] - velocity[j, 0] + turn[0],
-                             velocity[i, 1] - velocity[j, 1] + turn[1],
-                             velocity[i, 2] - velocity[j, 2] + turn[2])
+                    v_rel = (
+                        velocity[i, 0] - velocity[j, 0] + turn[0],
+                        velocity[i, 1] - velocity[j, 1] + turn[1],
+                        velocity[i, 2] - velocity[j, 2] + turn[2],
+                    )
                 else:
                     ci = _cross((omega_in[i, 0], omega_in[i, 1], omega_in[i, 2]), mid)
                     cj = _cross((omega_in[j, 0], omega_in[j, 1], omega_in[j, 2]), arm_j)
-                    v_rel = (velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
-                             velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
-                             velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2])
+                    v_rel = (
+                        velocity[i, 0] + ci[0] - velocity[j, 0] - cj[0],
+                        velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
+                        velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2],
+                    )
                 m_star = mass[i] * mass[j] / (mass[i] + mass[j])
                 mi, mj = material[i], material[j]
-                f, xi, u = contact_force(delta, n, v_rel,
-                                         (history[p, 0], history[p, 1], history[p, 2]), r_star,
-                                         e_star[mi, mj], g_star[mi, mj], tangential_damping[mi, mj],
-                                         m_star, alpha, mu, dt, model)
+                f, xi, u = contact_force(
+                    delta,
+                    n,
+                    v_rel,
+                    (history[p, 0], history[p, 1], history[p, 2]),
+                    r_star,
+                    e_star[mi, mj],
+                    g_star[mi, mj],
+                    tangential_damping[mi, mj],
+                    m_star,
+                    alpha,
+                    mu,
+                    dt,
+                    model,
+                )
                 if spheres:
                     nf = _cross(n, f)
                     ti = (lever_i * nf[0], lever_i * nf[1], lever_i * nf[2])
@@ -264,8 +341,9 @@ def pair_forces_serial(*args):
 
 
 @njit(cache=True, inline="always")
-def wall_contact(x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_damping, mass,
-                 alpha, mu, dt, model):
+def wall_contact(
+    x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_damping, mass, alpha, mu, dt, model
+):
     """Contact of one ellipsoid with one plane. Tuples in: centre x (m), rotation rows r,
     semi-axes s (m), velocity v (m/s), inertial angular velocity w (rad/s), a point of the
     plane (m), its unit normal (into the allowed side), the tangential history xi (m).
@@ -278,25 +356,42 @@ def wall_contact(x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_da
     nw = normal
     rn = to_body_frame(r, nw)
     support = np.sqrt((s[0] * rn[0]) ** 2 + (s[1] * rn[1]) ** 2 + (s[2] * rn[2]) ** 2)
-    height = (nw[0] * (x[0] - point[0]) + nw[1] * (x[1] - point[1])
-              + nw[2] * (x[2] - point[2]))
+    height = nw[0] * (x[0] - point[0]) + nw[1] * (x[1] - point[1]) + nw[2] * (x[2] - point[2])
     depth = support - height
     f = (0.0, 0.0, 0.0)
     t = (0.0, 0.0, 0.0)
     history = (0.0, 0.0, 0.0)
     u = 0.0
     if depth > 0.0:
-        pp = (-s[0] * s[0] * rn[0] / support, -s[1] * s[1] * rn[1] / support,
-              -s[2] * s[2] * rn[2] / support)
+        pp = (
+            -s[0] * s[0] * rn[0] / support,
+            -s[1] * s[1] * rn[1] / support,
+            -s[2] * s[2] * rn[2] / support,
+        )
         curvature = mean_curvature(pp, s)
         # Lever arm: deepest point (R^T pp) moved half the depth towards the plane.
         deepest = to_inertial_frame(r, pp)
-        arm = (deepest[0] + 0.5 * depth * nw[0], deepest[1] + 0.5 * depth * nw[1],
-               deepest[2] + 0.5 * depth * nw[2])
+        arm = (
+            deepest[0] + 0.5 * depth * nw[0],
+            deepest[1] + 0.5 * depth * nw[1],
+            deepest[2] + 0.5 * depth * nw[2],
+        )
         c = _cross(w, arm)
         v_rel = (v[0] + c[0], v[1] + c[1], v[2] + c[2])
-        f, history, u = contact_force(depth, (-nw[0], -nw[1], -nw[2]), v_rel, xi,
-                                      1.0 / curvature, e_star, g_star, tangential_damping,
-                                      mass, alpha, mu, dt, model)
+        f, history, u = contact_force(
+            depth,
+            (-nw[0], -nw[1], -nw[2]),
+            v_rel,
+            xi,
+            1.0 / curvature,
+            e_star,
+            g_star,
+            tangential_damping,
+            mass,
+            alpha,
+            mu,
+            dt,
+            model,
+        )
         t = _cross(arm, f)
     return depth, f, t, history, u

@@ -120,8 +120,9 @@ def block_normal_field(x, y, z, nx, ny, nz, area):
         for j in range(p):
             dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
             inv = _inverse_distance(dx, dy, dz)
-            block[i, j] = (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv * area[j] \
-                * INV_FOUR_PI
+            block[i, j] = (
+                (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv * area[j] * INV_FOUR_PI
+            )
     return block
 
 

@@ -97,10 +97,19 @@ def _scaled_quadric_spheroid(r1, s1, r2, i2, axis2, d, rd):
     v0, v1, v2 = s1[0] * t[0], s1[1] * t[1], s1[2] * t[2]
     ed = e0 * d[0] + e1 * d[1] + e2 * d[2]
     kv0, kv1, kv2 = kappa * v0, kappa * v1, kappa * v2
-    a = (beta * s1[0] * s1[0] + kv0 * v0, kv0 * v1, kv0 * v2,
-         beta * s1[1] * s1[1] + kv1 * v1, kv1 * v2, beta * s1[2] * s1[2] + kv2 * v2)
-    u = (-(beta * s1[0] * rd[0] + ed * kv0), -(beta * s1[1] * rd[1] + ed * kv1),
-         -(beta * s1[2] * rd[2] + ed * kv2))
+    a = (
+        beta * s1[0] * s1[0] + kv0 * v0,
+        kv0 * v1,
+        kv0 * v2,
+        beta * s1[1] * s1[1] + kv1 * v1,
+        kv1 * v2,
+        beta * s1[2] * s1[2] + kv2 * v2,
+    )
+    u = (
+        -(beta * s1[0] * rd[0] + ed * kv0),
+        -(beta * s1[1] * rd[1] + ed * kv1),
+        -(beta * s1[2] * rd[2] + ed * kv2),
+    )
     w = beta * (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]) + kappa * ed * ed - 1.0
     return a, u, w
 
@@ -122,9 +131,11 @@ def _shifted_cofactors(a, tau):
 
 @njit(cache=True, inline="always")
 def _sym_apply(m, v):
-    return (m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
-            m[1] * v[0] + m[3] * v[1] + m[4] * v[2],
-            m[2] * v[0] + m[4] * v[1] + m[5] * v[2])
+    return (
+        m[0] * v[0] + m[1] * v[1] + m[2] * v[2],
+        m[1] * v[0] + m[3] * v[1] + m[4] * v[2],
+        m[2] * v[0] + m[4] * v[1] + m[5] * v[2],
+    )
 
 
 @njit(cache=True, inline="always")
@@ -169,8 +180,11 @@ def _halley_update(terms, u, w, tau, lo, hi, certify):
     new = tau + step
     if lo < new < hi and abs(step) <= 1e-5 * tau:
         s2 = step * step
-        y = (y[0] - step * z[0] + s2 * v[0], y[1] - step * z[1] + s2 * v[1],
-             y[2] - step * z[2] + s2 * v[2])
+        y = (
+            y[0] - step * z[0] + s2 * v[0],
+            y[1] - step * z[1] + s2 * v[1],
+            y[2] - step * z[2] + s2 * v[2],
+        )
         return new, y, lo, hi, True, False
     if not (lo < new < hi):
         new = 0.5 * (lo + hi) if hi < np.inf else 2.0 * tau + 1.0
@@ -199,8 +213,14 @@ def level_surface_root(a, u, w, tau_guess, certify):
     separated = False
     for iteration in range(MAX_NEWTON):
         tau, y, lo, hi, finished, separated = _halley_update(
-            _halley_terms(a, u, tau), u, w, tau, lo, hi,
-            certify and iteration == 0 and tau_guess > 0.0)
+            _halley_terms(a, u, tau),
+            u,
+            w,
+            tau,
+            lo,
+            hi,
+            certify and iteration == 0 and tau_guess > 0.0,
+        )
         if finished:
             break
     return tau, y, separated
@@ -213,10 +233,10 @@ def mean_curvature(p, s):
     H = h^3 (a^2 + b^2 + c^2 - x^2 - y^2 - z^2) / (2 a^2 b^2 c^2),
     h = (x^2/a^4 + y^2/b^4 + z^2/c^4)^(-1/2)."""
     a2, b2, c2 = s[0] * s[0], s[1] * s[1], s[2] * s[2]
-    h = 1.0 / np.sqrt(p[0] * p[0] / (a2 * a2) + p[1] * p[1] / (b2 * b2)
-                      + p[2] * p[2] / (c2 * c2))
-    return h * h * h * (a2 + b2 + c2 - p[0] * p[0] - p[1] * p[1] - p[2] * p[2]) / (
-        2.0 * a2 * b2 * c2)
+    h = 1.0 / np.sqrt(p[0] * p[0] / (a2 * a2) + p[1] * p[1] / (b2 * b2) + p[2] * p[2] / (c2 * c2))
+    return (
+        h * h * h * (a2 + b2 + c2 - p[0] * p[0] - p[1] * p[1] - p[2] * p[2]) / (2.0 * a2 * b2 * c2)
+    )
 
 
 @njit(cache=True, inline="always")
@@ -236,8 +256,15 @@ def _surface_geometry(r1, s1, i1, y, tau, u, w):
     normal = to_inertial_frame(r1, g)
     n = (normal[0] * h, normal[1] * h, normal[2] * h)
     volume = i1[0] * i1[1] * i1[2]
-    curvature = h * h * h * (s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2] - p[0] * p[0]
-                             - p[1] * p[1] - p[2] * p[2]) * 0.5 * volume * volume
+    curvature = (
+        h
+        * h
+        * h
+        * (s1[0] * s1[0] + s1[1] * s1[1] + s1[2] * s1[2] - p[0] * p[0] - p[1] * p[1] - p[2] * p[2])
+        * 0.5
+        * volume
+        * volume
+    )
     return offset, n, curvature, p2_value
 
 
@@ -279,16 +306,25 @@ def pair_contact(q1, s1, q2, s2, d, tau1_guess, tau2_guess):
     H1, H2 (1/m), tau1, tau2). status is OVERLAPPING, SEPARATED, or PATHOLOGICAL (a centre
     inside the other body); the geometry is only meaningful when OVERLAPPING.
     x_C = (x_C,1 + x_C,2)/2 and delta = |x_C,1 - x_C,2| (PHYSICS.md section 3)."""
-    return pair_contact_rows(rotation_rows(q1), s1, rotation_rows(q2), s2, d, tau1_guess,
-                             tau2_guess)
+    return pair_contact_rows(
+        rotation_rows(q1), s1, rotation_rows(q2), s2, d, tau1_guess, tau2_guess
+    )
 
 
 @njit(cache=True, error_model="numpy")
 def pair_contact_rows(r1, s1, r2, s2, d, tau1_guess, tau2_guess):
     """pair_contact with the rotations R(q1), R(q2) given as row-major 9-tuples."""
-    return pair_contact_inverse(r1, s1, (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2]), r2, s2,
-                                (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2]), d, tau1_guess,
-                                tau2_guess)
+    return pair_contact_inverse(
+        r1,
+        s1,
+        (1.0 / s1[0], 1.0 / s1[1], 1.0 / s1[2]),
+        r2,
+        s2,
+        (1.0 / s2[0], 1.0 / s2[1], 1.0 / s2[2]),
+        d,
+        tau1_guess,
+        tau2_guess,
+    )
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -308,8 +344,10 @@ def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
     # Each centre in the scaled frame of the other body: inside it is pathological.
     c1 = (rd1[0] * i1[0], rd1[1] * i1[1], rd1[2] * i1[2])
     c2 = (rd2[0] * i2[0], rd2[1] * i2[1], rd2[2] * i2[2])
-    if (c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2] <= 1.0
-            or c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2] <= 1.0):
+    if (
+        c1[0] * c1[0] + c1[1] * c1[1] + c1[2] * c1[2] <= 1.0
+        or c2[0] * c2[0] + c2[1] * c2[1] + c2[2] * c2[2] <= 1.0
+    ):
         return PATHOLOGICAL, 0.0, zero3, zero3, 0.0, 0.0, tau1_guess, tau2_guess
     a1, u1, w1 = _quadric_in_frame_of(r1, s1, r2, i2, symmetry_axis(s2), d, rd1)
     a2, u2, w2 = _quadric_in_frame_of(r2, s2, r1, i1, symmetry_axis(s1), neg, rd2)
@@ -322,18 +360,20 @@ def pair_contact_inverse(r1, s1, i1, r2, s2, i2, d, tau1_guess, tau2_guess):
         certify = iteration == 0 and tau1_guess > 0.0
         if not (done1 or done2):
             terms1, terms2 = _halley_terms(a1, u1, tau_1), _halley_terms(a2, u2, tau_2)
-            tau_1, y1, lo1, hi1, done1, separated = _halley_update(terms1, u1, w1, tau_1, lo1,
-                                                                   hi1, certify)
+            tau_1, y1, lo1, hi1, done1, separated = _halley_update(
+                terms1, u1, w1, tau_1, lo1, hi1, certify
+            )
             if separated:
                 return SEPARATED, 0.0, zero3, zero3, 0.0, 0.0, tau1_guess, tau2_guess
-            tau_2, y2, lo2, hi2, done2, _ = _halley_update(terms2, u2, w2, tau_2, lo2, hi2,
-                                                           False)
+            tau_2, y2, lo2, hi2, done2, _ = _halley_update(terms2, u2, w2, tau_2, lo2, hi2, False)
         elif not done1:
-            tau_1, y1, lo1, hi1, done1, _ = _halley_update(_halley_terms(a1, u1, tau_1), u1,
-                                                           w1, tau_1, lo1, hi1, False)
+            tau_1, y1, lo1, hi1, done1, _ = _halley_update(
+                _halley_terms(a1, u1, tau_1), u1, w1, tau_1, lo1, hi1, False
+            )
         elif not done2:
-            tau_2, y2, lo2, hi2, done2, _ = _halley_update(_halley_terms(a2, u2, tau_2), u2,
-                                                           w2, tau_2, lo2, hi2, False)
+            tau_2, y2, lo2, hi2, done2, _ = _halley_update(
+                _halley_terms(a2, u2, tau_2), u2, w2, tau_2, lo2, hi2, False
+            )
         else:
             break
     off1, n1, h1, p2_at_1 = _surface_geometry(r1, s1, i1, y1, tau_1, u1, w1)

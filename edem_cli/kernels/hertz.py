@@ -40,8 +40,9 @@ def tangential_damping_table(e_star, g_star):
 
 
 @njit(cache=True, inline="always")
-def contact_force(delta, n, v_rel, xi, r_star, e_star, g_star, tangential_damping, m_star,
-                  alpha, mu, dt, model):
+def contact_force(
+    delta, n, v_rel, xi, r_star, e_star, g_star, tangential_damping, m_star, alpha, mu, dt, model
+):
     """Force on body i (3-tuple), the updated tangential history (3-tuple) and the elastic
     energy (8/15) E* sqrt(R*) delta^(5/2) + k_t |xi|^2 / 2 (J) of one contact.
 

@@ -44,10 +44,23 @@ def _cos_sin(x):
         s = x * (1.0 - x2 * ((1.0 / 6.0) - x2 * (1.0 / 120.0)))
     else:
         x2 = x * x
-        c = 1.0 - x2 * (1.0 / 2.0) * (1.0 - x2 * (1.0 / 12.0) * (1.0 - x2 * (1.0 / 30.0) * (
-            1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0)))))
-        s = x * (1.0 - x2 * (1.0 / 6.0) * (1.0 - x2 * (1.0 / 20.0) * (
-            1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0) * (1.0 - x2 * (1.0 / 110.0))))))
+        c = 1.0 - x2 * (1.0 / 2.0) * (
+            1.0
+            - x2
+            * (1.0 / 12.0)
+            * (1.0 - x2 * (1.0 / 30.0) * (1.0 - x2 * (1.0 / 56.0) * (1.0 - x2 * (1.0 / 90.0))))
+        )
+        s = x * (
+            1.0
+            - x2
+            * (1.0 / 6.0)
+            * (
+                1.0
+                - x2
+                * (1.0 / 20.0)
+                * (1.0 - x2 * (1.0 / 42.0) * (1.0 - x2 * (1.0 / 72.0) * (1.0 - x2 * (1.0 / 110.0))))
+            )
+        )
     return c, s
 
 
@@ -73,8 +86,7 @@ def _substep(qx, qy, qz, qw, px, py, pz, jx, jy, jz, axis, h):
     else:
         bx, by, bz, bw = qy, -qx, qw, -qz
         px, py = c * px + s * py, -s * px + c * py
-    return (ch * qx + sh * bx, ch * qy + sh * by, ch * qz + sh * bz, ch * qw + sh * bw,
-            px, py, pz)
+    return (ch * qx + sh * bx, ch * qy + sh * by, ch * qz + sh * bz, ch * qw + sh * bw, px, py, pz)
 
 
 @njit(cache=True, inline="always")
@@ -119,12 +131,25 @@ def _cos_sinc_half(rate2, h):
         rate = np.sqrt(rate2)
         return np.cos(0.5 * rate * h), np.sin(0.5 * rate * h) / rate
     if half2 < 1e-6:
-        return (1.0 - half2 * (0.5 - half2 * (1.0 / 24.0)),
-                0.5 * h * (1.0 - half2 * ((1.0 / 6.0) - half2 * (1.0 / 120.0))))
-    c = 1.0 - half2 * (1.0 / 2.0) * (1.0 - half2 * (1.0 / 12.0) * (1.0 - half2 * (1.0 / 30.0) * (
-        1.0 - half2 * (1.0 / 56.0) * (1.0 - half2 * (1.0 / 90.0)))))
-    sinc = 1.0 - half2 * (1.0 / 6.0) * (1.0 - half2 * (1.0 / 20.0) * (
-        1.0 - half2 * (1.0 / 42.0) * (1.0 - half2 * (1.0 / 72.0) * (1.0 - half2 * (1.0 / 110.0)))))
+        return (
+            1.0 - half2 * (0.5 - half2 * (1.0 / 24.0)),
+            0.5 * h * (1.0 - half2 * ((1.0 / 6.0) - half2 * (1.0 / 120.0))),
+        )
+    c = 1.0 - half2 * (1.0 / 2.0) * (
+        1.0
+        - half2
+        * (1.0 / 12.0)
+        * (1.0 - half2 * (1.0 / 30.0) * (1.0 - half2 * (1.0 / 56.0) * (1.0 - half2 * (1.0 / 90.0))))
+    )
+    sinc = 1.0 - half2 * (1.0 / 6.0) * (
+        1.0
+        - half2
+        * (1.0 / 20.0)
+        * (
+            1.0
+            - half2 * (1.0 / 42.0) * (1.0 - half2 * (1.0 / 72.0) * (1.0 - half2 * (1.0 / 110.0)))
+        )
+    )
     return c, 0.5 * h * sinc
 
 
@@ -162,8 +187,9 @@ def _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h):
     # The sub-flow turns Pi about the symmetry axis and keeps |Pi|, so the rate of the second
     # rotation is known at the start: the two no longer wait on each other.
     rate2 = (px * px + py * py + pz * pz) * (j_perp * j_perp)
-    qx, qy, qz, qw, px, py, pz = _substep(q[0], q[1], q[2], q[3], px, py, pz, rate, rate,
-                                          rate, axis, h)
+    qx, qy, qz, qw, px, py, pz = _substep(
+        q[0], q[1], q[2], q[3], px, py, pz, rate, rate, rate, axis, h
+    )
     q = _rotation_at_rate(qx, qy, qz, qw, px * j_perp, py * j_perp, pz * j_perp, rate2, h)
     return q, (px * inverse_inertia[0], py * inverse_inertia[1], pz * inverse_inertia[2])
 
@@ -172,10 +198,15 @@ def _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h):
 def free_rotation(q, omega_body, inertia, h):
     """Advance one body's orientation and body rate through torque-free motion over h s, as
     the drift does. Returns (q_new (4,), omega_new (3,))."""
-    _, q, w = drift_values(h, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (q[0], q[1], q[2], q[3]),
-                           (omega_body[0], omega_body[1], omega_body[2]),
-                           (inertia[0], inertia[1], inertia[2]),
-                           (1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]))
+    _, q, w = drift_values(
+        h,
+        (0.0, 0.0, 0.0),
+        (0.0, 0.0, 0.0),
+        (q[0], q[1], q[2], q[3]),
+        (omega_body[0], omega_body[1], omega_body[2]),
+        (inertia[0], inertia[1], inertia[2]),
+        (1.0 / inertia[0], 1.0 / inertia[1], 1.0 / inertia[2]),
+    )
     return np.array([q[0], q[1], q[2], q[3]]), np.array([w[0], w[1], w[2]])
 
 
@@ -186,9 +217,11 @@ def free_rotation(q, omega_body, inertia, h):
 def kick_translation(h, v, f, inverse_mass, gravity):
     """Half-kick of one particle's velocity: v += h (F/m + g). v (m/s), f = F (N) and gravity
     (m/s^2) as tuples, inverse_mass 1/kg, h s. Returns v."""
-    return (v[0] + h * (f[0] * inverse_mass + gravity[0]),
-            v[1] + h * (f[1] * inverse_mass + gravity[1]),
-            v[2] + h * (f[2] * inverse_mass + gravity[2]))
+    return (
+        v[0] + h * (f[0] * inverse_mass + gravity[0]),
+        v[1] + h * (f[1] * inverse_mass + gravity[1]),
+        v[2] + h * (f[2] * inverse_mass + gravity[2]),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -199,8 +232,11 @@ def kick_rotation(h, w, r, t, inverse_inertia):
     tx, ty, tz = t[0], t[1], t[2]
     if tx != 0.0 or ty != 0.0 or tz != 0.0:
         mx, my, mz = to_body_frame(r, (tx, ty, tz))
-        w = (w[0] + h * mx * inverse_inertia[0], w[1] + h * my * inverse_inertia[1],
-             w[2] + h * mz * inverse_inertia[2])
+        w = (
+            w[0] + h * mx * inverse_inertia[0],
+            w[1] + h * my * inverse_inertia[1],
+            w[2] + h * mz * inverse_inertia[2],
+        )
     return w
 
 
@@ -208,8 +244,10 @@ def kick_rotation(h, w, r, t, inverse_inertia):
 def kick_values(h, v, w, r, f, t, inverse_mass, inverse_inertia, gravity):
     """Half-kick of one particle: v += h (F/m + g); Omega += h (R(q) M) / I (kick_translation,
     kick_rotation). Returns (v, w)."""
-    return (kick_translation(h, v, f, inverse_mass, gravity),
-            kick_rotation(h, w, r, t, inverse_inertia))
+    return (
+        kick_translation(h, v, f, inverse_mass, gravity),
+        kick_rotation(h, w, r, t, inverse_inertia),
+    )
 
 
 @njit(cache=True, inline="always")
@@ -220,13 +258,14 @@ def drift_rotation(h, q, w, inertia, inverse_inertia):
         ix, iy, iz = inertia[0], inertia[1], inertia[2]
         if ix == iy and iy == iz:
             q = _spherical_rotation(q[0], q[1], q[2], q[3], w[0], w[1], w[2], h)
-        elif iy == iz or ix == iz or ix == iy:
+        elif iy == iz or ix == iz or ix == iy:  # noqa: SIM109 (plain compares in the kernel)
             axis = 0 if iy == iz else (1 if ix == iz else 2)
             q, w = _axisymmetric_flow(q, w, inertia, inverse_inertia, axis, h)
         else:
             jx, jy, jz = inverse_inertia[0], inverse_inertia[1], inverse_inertia[2]
-            qx, qy, qz, qw, px, py, pz = _free_flow(q[0], q[1], q[2], q[3], ix * w[0],
-                                                    iy * w[1], iz * w[2], jx, jy, jz, h)
+            qx, qy, qz, qw, px, py, pz = _free_flow(
+                q[0], q[1], q[2], q[3], ix * w[0], iy * w[1], iz * w[2], jx, jy, jz, h
+            )
             q = (qx, qy, qz, qw)
             w = (px * jx, py * jy, pz * jz)
     return q, w
@@ -246,13 +285,17 @@ def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, grav
     inertia (N, 3) kg m^2."""
     g = (gravity[0], gravity[1], gravity[2])
     for n in range(velocity.shape[0]):
-        v, w = kick_values(h, (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
-                           (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
-                           rotation_rows((quaternion[n, 0], quaternion[n, 1],
-                                          quaternion[n, 2], quaternion[n, 3])),
-                           (force[n, 0], force[n, 1], force[n, 2]),
-                           (torque[n, 0], torque[n, 1], torque[n, 2]), 1.0 / mass[n],
-                           (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]), g)
+        v, w = kick_values(
+            h,
+            (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
+            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
+            rotation_rows((quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3])),
+            (force[n, 0], force[n, 1], force[n, 2]),
+            (torque[n, 0], torque[n, 1], torque[n, 2]),
+            1.0 / mass[n],
+            (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]),
+            g,
+        )
         for k in range(3):
             velocity[n, k] = v[k]
             omega_body[n, k] = w[k]
@@ -262,13 +305,15 @@ def kick(h, velocity, omega_body, quaternion, force, torque, mass, inertia, grav
 def drift(h, position, quaternion, velocity, omega_body, inertia):
     """Drift of every particle in place, one thread (see drift_values)."""
     for n in range(position.shape[0]):
-        x, q, w = drift_values(h, (position[n, 0], position[n, 1], position[n, 2]),
-                               (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
-                               (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
-                                quaternion[n, 3]),
-                               (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
-                               (inertia[n, 0], inertia[n, 1], inertia[n, 2]),
-                               (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]))
+        x, q, w = drift_values(
+            h,
+            (position[n, 0], position[n, 1], position[n, 2]),
+            (velocity[n, 0], velocity[n, 1], velocity[n, 2]),
+            (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3]),
+            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
+            (inertia[n, 0], inertia[n, 1], inertia[n, 2]),
+            (1.0 / inertia[n, 0], 1.0 / inertia[n, 1], 1.0 / inertia[n, 2]),
+        )
         for k in range(3):
             position[n, k] = x[k]
             omega_body[n, k] = w[k]

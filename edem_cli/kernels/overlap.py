@@ -69,8 +69,12 @@ def overlapping_pairs(pairs, separations, semi_axes, quaternion):
     out = np.zeros(pairs.shape[0], dtype=np.bool_)
     for p in range(pairs.shape[0]):
         i, j = pairs[p, 0], pairs[p, 1]
-        out[p] = contact_function(semi_axes[i], quaternion[i], semi_axes[j], quaternion[j],
-                                  separations[p]) < 1.0
+        out[p] = (
+            contact_function(
+                semi_axes[i], quaternion[i], semi_axes[j], quaternion[j], separations[p]
+            )
+            < 1.0
+        )
     return out
 
 

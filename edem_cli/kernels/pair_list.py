@@ -16,8 +16,9 @@ def carried_over(pairs, old_pairs, old_tau1, old_tau2, old_history):
     q = 0
     for p in range(count):
         i, j = pairs[p, 0], pairs[p, 1]
-        while q < old_pairs.shape[0] and (old_pairs[q, 0] < i or
-                                          (old_pairs[q, 0] == i and old_pairs[q, 1] < j)):
+        while q < old_pairs.shape[0] and (
+            old_pairs[q, 0] < i or (old_pairs[q, 0] == i and old_pairs[q, 1] < j)
+        ):
             q += 1
         if q < old_pairs.shape[0] and old_pairs[q, 0] == i and old_pairs[q, 1] == j:
             tau1[p], tau2[p] = old_tau1[q], old_tau2[q]

@@ -5,8 +5,7 @@ from numba import njit
 
 
 @njit(cache=True)
-def place_spheres(radius, region_min, region_max, fixed_position, fixed_radius, max_attempts,
-                  seed):
+def place_spheres(radius, region_min, region_max, fixed_position, fixed_radius, max_attempts, seed):
     """Place spheres of the given radii (N,) one after another at uniform random positions with
     each sphere wholly inside [region_min, region_max] and overlapping neither the spheres
     placed before it nor the fixed spheres (F, 3)/(F,). Candidates come from numba's own
@@ -46,8 +45,10 @@ def place_spheres(radius, region_min, region_max, fixed_position, fixed_radius, 
     for f in range(n_fixed):
         near = True
         for k in range(3):
-            if (fixed_position[f, k] + fixed_radius[f] < region_min[k] - edge or
-                    fixed_position[f, k] - fixed_radius[f] > region_max[k] + edge):
+            if (
+                fixed_position[f, k] + fixed_radius[f] < region_min[k] - edge
+                or fixed_position[f, k] - fixed_radius[f] > region_max[k] + edge
+            ):
                 near = False
         if near:
             all_position[stored] = fixed_position[f]
@@ -77,8 +78,14 @@ def place_spheres(radius, region_min, region_max, fixed_position, fixed_radius, 
                 for dy in range(-1, 2):
                     for dz in range(-1, 2):
                         cx, cy, cz = idx[0] + dx, idx[1] + dy, idx[2] + dz
-                        if (cx < 0 or cy < 0 or cz < 0 or cx >= dims[0] or cy >= dims[1]
-                                or cz >= dims[2]):
+                        if (
+                            cx < 0
+                            or cy < 0
+                            or cz < 0
+                            or cx >= dims[0]
+                            or cy >= dims[1]
+                            or cz >= dims[2]
+                        ):
                             continue
                         s = head[(cx * dims[1] + cy) * dims[2] + cz]
                         while s >= 0 and free:

@@ -8,7 +8,6 @@ Body b has centre c_b, radius R_b and owns sources start[b]:start[b + 1]; `unit`
 points on the unit sphere. Each target is summed by one thread in a fixed order.
 """
 
-import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance, field_terms, store_field
@@ -18,8 +17,11 @@ from edem_cli.kernels.coulomb import INV_FOUR_PI, _inverse_distance, field_terms
 def _sphere_point(centre, radius, unit, b, k, ratio):
     """c_b + ratio R_b unit_k."""
     r = ratio * radius[b]
-    return (centre[b, 0] + r * unit[k, 0], centre[b, 1] + r * unit[k, 1],
-            centre[b, 2] + r * unit[k, 2])
+    return (
+        centre[b, 0] + r * unit[k, 0],
+        centre[b, 1] + r * unit[k, 1],
+        centre[b, 2] + r * unit[k, 2],
+    )
 
 
 @njit(cache=True, parallel=True, fastmath=True)
@@ -36,8 +38,22 @@ def sphere_potential_from_own(x, y, z, charge, start, centre, radius, unit, rati
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def far_check_potential(centre, radius, unit, target_ratio, level, fine_x, fine_y, fine_z,
-                        fine, coarse_x, coarse_y, coarse_z, coarse, out):
+def far_check_potential(
+    centre,
+    radius,
+    unit,
+    target_ratio,
+    level,
+    fine_x,
+    fine_y,
+    fine_z,
+    fine,
+    coarse_x,
+    coarse_y,
+    coarse_z,
+    coarse,
+    out,
+):
     """out[b, k] = potential at c_b + target_ratio R_b unit_k of the equivalent charges of the
     bodies c with level[b, c] = 1 (fine[c], at fine_xyz[c K:(c + 1) K]) or 2 (coarse[c], at
     coarse_xyz[c K2:(c + 1) K2]); level 0 (the body itself, near bodies) is skipped."""
@@ -52,12 +68,14 @@ def far_check_potential(centre, radius, unit, target_ratio, level, fine_x, fine_
                 lo = c * k_fine
                 for e in range(k_fine):
                     total += fine[c, e] * _inverse_distance(
-                        px - fine_x[lo + e], py - fine_y[lo + e], pz - fine_z[lo + e])
+                        px - fine_x[lo + e], py - fine_y[lo + e], pz - fine_z[lo + e]
+                    )
             elif level[b, c] == 2:
                 lo = c * k_coarse
                 for e in range(k_coarse):
                     total += coarse[c, e] * _inverse_distance(
-                        px - coarse_x[lo + e], py - coarse_y[lo + e], pz - coarse_z[lo + e])
+                        px - coarse_x[lo + e], py - coarse_y[lo + e], pz - coarse_z[lo + e]
+                    )
         out[b, k] = total * INV_FOUR_PI
 
 
@@ -80,8 +98,7 @@ def local_normal_field(x, y, z, nx, ny, nz, body, centre, radius, equivalent, un
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def local_field_potential(x, y, z, body, centre, radius, equivalent, unit, ratio, field,
-                          potential):
+def local_field_potential(x, y, z, body, centre, radius, equivalent, unit, ratio, field, potential):
     """field (M, 3) and potential (M,) += those of each target's body's downward equivalent
     charges."""
     k_count = unit.shape[0]
@@ -115,8 +132,7 @@ def near_normal_field(x, y, z, nx, ny, nz, charge, body, start, near_start, near
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def near_field_potential(x, y, z, charge, body, start, near_start, near_body, field,
-                         potential):
+def near_field_potential(x, y, z, charge, body, start, near_start, near_body, field, potential):
     """field (M, 3) and potential (M,) at each source from the bodies near its own."""
     for i in prange(x.shape[0]):
         b = body[i]

@@ -30,26 +30,37 @@ def rotation_matrix(q):
 def rotation_rows(q):
     """Rows of the passive rotation R(q) (draft eq. 2.4) as a 9-tuple, row-major."""
     e1, e2, e3, eta = q[0], q[1], q[2], q[3]
-    return (1.0 - 2.0 * (e2 * e2 + e3 * e3), 2.0 * (e1 * e2 + e3 * eta),
-            2.0 * (e1 * e3 - e2 * eta),
-            2.0 * (e2 * e1 - e3 * eta), 1.0 - 2.0 * (e3 * e3 + e1 * e1),
-            2.0 * (e2 * e3 + e1 * eta),
-            2.0 * (e3 * e1 + e2 * eta), 2.0 * (e3 * e2 - e1 * eta),
-            1.0 - 2.0 * (e1 * e1 + e2 * e2))
+    return (
+        1.0 - 2.0 * (e2 * e2 + e3 * e3),
+        2.0 * (e1 * e2 + e3 * eta),
+        2.0 * (e1 * e3 - e2 * eta),
+        2.0 * (e2 * e1 - e3 * eta),
+        1.0 - 2.0 * (e3 * e3 + e1 * e1),
+        2.0 * (e2 * e3 + e1 * eta),
+        2.0 * (e3 * e1 + e2 * eta),
+        2.0 * (e3 * e2 - e1 * eta),
+        1.0 - 2.0 * (e1 * e1 + e2 * e2),
+    )
 
 
 @njit(cache=True, inline="always")
 def to_body_frame(r, v):
     """R v for rotation rows r (9-tuple): an inertial vector in the particle frame."""
-    return (r[0] * v[0] + r[1] * v[1] + r[2] * v[2], r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
-            r[6] * v[0] + r[7] * v[1] + r[8] * v[2])
+    return (
+        r[0] * v[0] + r[1] * v[1] + r[2] * v[2],
+        r[3] * v[0] + r[4] * v[1] + r[5] * v[2],
+        r[6] * v[0] + r[7] * v[1] + r[8] * v[2],
+    )
 
 
 @njit(cache=True, inline="always")
 def to_inertial_frame(r, v):
     """R^T v for rotation rows r (9-tuple): a particle-frame vector in the inertial frame."""
-    return (r[0] * v[0] + r[3] * v[1] + r[6] * v[2], r[1] * v[0] + r[4] * v[1] + r[7] * v[2],
-            r[2] * v[0] + r[5] * v[1] + r[8] * v[2])
+    return (
+        r[0] * v[0] + r[3] * v[1] + r[6] * v[2],
+        r[1] * v[0] + r[4] * v[1] + r[7] * v[2],
+        r[2] * v[0] + r[5] * v[1] + r[8] * v[2],
+    )
 
 
 @njit(cache=True)
@@ -122,6 +133,9 @@ def to_inertial(quaternions, body_vectors):
     for n in range(quaternions.shape[0]):
         r = rotation_rows(quaternions[n])
         for k in range(3):
-            out[n, k] = (r[k] * body_vectors[n, 0] + r[3 + k] * body_vectors[n, 1]
-                         + r[6 + k] * body_vectors[n, 2])
+            out[n, k] = (
+                r[k] * body_vectors[n, 0]
+                + r[3 + k] * body_vectors[n, 1]
+                + r[6 + k] * body_vectors[n, 2]
+            )
     return out

@@ -22,8 +22,13 @@ from numba import njit, prange
 
 from edem_cli.kernels import FUSED_MULTIPLY_ADD
 from edem_cli.kernels.candidates import motion_squared
-from edem_cli.kernels.contact_pairs import (CHUNKS, RUNS, minimum_image_component, stored_rows,
-                                           wall_contact)
+from edem_cli.kernels.contact_pairs import (
+    CHUNKS,
+    RUNS,
+    minimum_image_component,
+    stored_rows,
+    wall_contact,
+)
 from edem_cli.kernels.integrate import drift_rotation, kick_rotation, kick_translation
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
 
@@ -71,9 +76,10 @@ def _keep(n, contact, contact_load, total, total_load):
 def frames(quaternion, omega_body, rotation, omega_inertial):
     """frame_values for every particle, one thread: rotation (N, 9), omega_inertial (N, 3)."""
     for n in range(quaternion.shape[0]):
-        r, w = frame_values((quaternion[n, 0], quaternion[n, 1], quaternion[n, 2],
-                             quaternion[n, 3]),
-                            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]))
+        r, w = frame_values(
+            (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3]),
+            (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2]),
+        )
         for k in range(9):
             rotation[n, k] = r[k]
         for k in range(3):
@@ -81,14 +87,56 @@ def frames(quaternion, omega_body, rotation, omega_inertial):
 
 
 @njit(cache=True, error_model="numpy", fastmath=FUSED_MULTIPLY_ADD)
-def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torque, start_j,
-                 second_force, second_torque, wall_point, wall_normal,
-                 wall_material, e_star, g_star, tangential_damping, alpha, mu, model,
-                 wall_history, wall_load, position, quaternion, velocity, omega_body, semi_axes,
-                 smallest, mass, inertia, inverse_mass, inverse_inertia, material, gravity,
-                 force_electric, torque_electric, force_contact, torque_contact, total_force,
-                 total_torque, rotation, omega_inertial, reference, reference_quaternion,
-                 rotation_reach, box_length, periodic, results):
+def _pass_chunks(
+    first,
+    last,
+    gather,
+    close,
+    open_,
+    dt,
+    first_force,
+    first_torque,
+    start_j,
+    second_force,
+    second_torque,
+    wall_point,
+    wall_normal,
+    wall_material,
+    e_star,
+    g_star,
+    tangential_damping,
+    alpha,
+    mu,
+    model,
+    wall_history,
+    wall_load,
+    position,
+    quaternion,
+    velocity,
+    omega_body,
+    semi_axes,
+    smallest,
+    mass,
+    inertia,
+    inverse_mass,
+    inverse_inertia,
+    material,
+    gravity,
+    force_electric,
+    torque_electric,
+    force_contact,
+    torque_contact,
+    total_force,
+    total_torque,
+    rotation,
+    omega_inertial,
+    reference,
+    reference_quaternion,
+    rotation_reach,
+    box_length,
+    periodic,
+    results,
+):
     """The pass over the particles of chunks first..last-1 (of CHUNKS). Arrays (N, ...) in SI
     units as in kernels.contact_pairs and kernels.integrate; first_force, first_torque (N, 3):
     the pair kernel's sums over the pairs in which a particle is the first member;
@@ -132,12 +180,27 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                     for wl in range(wall_point.shape[0]):
                         mi, mw = material[n], wall_material[wl]
                         depth, fw, tw, xi, u = wall_contact(
-                            x, r, s, v, w_in, (wall_point[wl, 0], wall_point[wl, 1],
-                                               wall_point[wl, 2]),
+                            x,
+                            r,
+                            s,
+                            v,
+                            w_in,
+                            (wall_point[wl, 0], wall_point[wl, 1], wall_point[wl, 2]),
                             (wall_normal[wl, 0], wall_normal[wl, 1], wall_normal[wl, 2]),
-                            (wall_history[n, wl, 0], wall_history[n, wl, 1],
-                             wall_history[n, wl, 2]), e_star[mi, mw], g_star[mi, mw],
-                            tangential_damping[mi, mw], mass[n], alpha, mu, dt, model)
+                            (
+                                wall_history[n, wl, 0],
+                                wall_history[n, wl, 1],
+                                wall_history[n, wl, 2],
+                            ),
+                            e_star[mi, mw],
+                            g_star[mi, mw],
+                            tangential_damping[mi, mw],
+                            mass[n],
+                            alpha,
+                            mu,
+                            dt,
+                            model,
+                        )
                         for k in range(3):
                             wall_history[n, wl, k] = xi[k]
                         f0, f1, f2 = f0 + fw[0], f1 + fw[1], f2 + fw[2]
@@ -151,8 +214,9 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
             x = (position[n, 0], position[n, 1], position[n, 2])
             v = (velocity[n, 0], velocity[n, 1], velocity[n, 2])
             if gather:
-                (f0, f1, f2), f = _gathered(n, first_force, second_force, start_j, walls,
-                                            wall_load, 0, force_electric)
+                (f0, f1, f2), f = _gathered(
+                    n, first_force, second_force, start_j, walls, wall_load, 0, force_electric
+                )
                 if not open_:
                     # The last pass of an advance: the forces are kept for the frames and
                     # for the next advance's opening kick. Within an advance the kicks
@@ -170,16 +234,23 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                     position[n, k] = x[k]
             for k in range(3):
                 velocity[n, k] = v[k]
-            if not (np.isfinite(x[0]) and np.isfinite(x[1]) and np.isfinite(x[2])
-                    and np.isfinite(v[0]) and np.isfinite(v[1]) and np.isfinite(v[2])):
+            if not (
+                np.isfinite(x[0])
+                and np.isfinite(x[1])
+                and np.isfinite(x[2])
+                and np.isfinite(v[0])
+                and np.isfinite(v[1])
+                and np.isfinite(v[2])
+            ):
                 bad += 1
         for n in range(lo, hi):
             # Rotation.
             q = (quaternion[n, 0], quaternion[n, 1], quaternion[n, 2], quaternion[n, 3])
             w = (omega_body[n, 0], omega_body[n, 1], omega_body[n, 2])
             if gather:
-                (t0, t1, t2), t = _gathered(n, first_torque, second_torque, start_j, walls,
-                                            wall_load, 3, torque_electric)
+                (t0, t1, t2), t = _gathered(
+                    n, first_torque, second_torque, start_j, walls, wall_load, 3, torque_electric
+                )
                 if not open_:
                     _keep(n, torque_contact, (t0, t1, t2), total_torque, t)
             else:
@@ -192,8 +263,9 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                     w = kick_rotation(half, w, r, t, j)
                 if open_:
                     w = kick_rotation(half, w, r, t, j)
-                    q, w = drift_rotation(dt, q, w, (inertia[n, 0], inertia[n, 1],
-                                                     inertia[n, 2]), j)
+                    q, w = drift_rotation(
+                        dt, q, w, (inertia[n, 0], inertia[n, 1], inertia[n, 2]), j
+                    )
                     r, w_in = frame_values(q, w)
                     for k in range(9):
                         rotation[n, k] = r[k]
@@ -209,10 +281,17 @@ def _pass_chunks(first, last, gather, close, open_, dt, first_force, first_torqu
                         quaternion[n, k] = q[k]
                     reach = rotation_reach[n]
                     if reach != 0.0:
-                        d2 = motion_squared(d2, q, (reference_quaternion[n, 0],
-                                                    reference_quaternion[n, 1],
-                                                    reference_quaternion[n, 2],
-                                                    reference_quaternion[n, 3]), reach)
+                        d2 = motion_squared(
+                            d2,
+                            q,
+                            (
+                                reference_quaternion[n, 0],
+                                reference_quaternion[n, 1],
+                                reference_quaternion[n, 2],
+                                reference_quaternion[n, 3],
+                            ),
+                            reach,
+                        )
                     if not d2 <= motion:
                         motion = d2 if d2 == d2 else np.inf
                 for k in range(3):

@@ -21,13 +21,29 @@ from pathlib import Path
 import numpy as np
 
 from edem_cli.mesh import distmesh
-from edem_cli.mesh.geometry import (check_semi_axes, ellipsoid_mean_curvature,
-                                    ellipsoid_surface_area, flat_areas, project_to_ellipsoid,
-                                    subdivide, target_patch_count, unit_normal)
+from edem_cli.mesh.geometry import (
+    check_semi_axes,
+    ellipsoid_mean_curvature,
+    ellipsoid_surface_area,
+    flat_areas,
+    project_to_ellipsoid,
+    subdivide,
+    target_patch_count,
+    unit_normal,
+)
 
-__all__ = ["ShapeMesh", "ellipsoid_surface_area", "ellipsoid_mean_curvature",
-           "project_to_ellipsoid", "target_patch_count", "shape_mesh", "refined_patch_points",
-           "clear_memory_cache", "FORMAT_VERSION", "AREA_LEVELS"]
+__all__ = [
+    "AREA_LEVELS",
+    "FORMAT_VERSION",
+    "ShapeMesh",
+    "clear_memory_cache",
+    "ellipsoid_mean_curvature",
+    "ellipsoid_surface_area",
+    "project_to_ellipsoid",
+    "refined_patch_points",
+    "shape_mesh",
+    "target_patch_count",
+]
 
 FORMAT_VERSION = 1
 """Version of the on-disk cache format; a file of any other version is rebuilt."""
@@ -66,17 +82,23 @@ def _area_fractions(vertices: np.ndarray, triangles: np.ndarray, semi: np.ndarra
     return curved / curved.sum()
 
 
-def _finish(semi: np.ndarray, unit_vertices: np.ndarray, triangles: np.ndarray,
-            fractions: np.ndarray) -> ShapeMesh:
+def _finish(
+    semi: np.ndarray, unit_vertices: np.ndarray, triangles: np.ndarray, fractions: np.ndarray
+) -> ShapeMesh:
     """Scale a normalised mesh by the smallest semi-axis and derive the patch quantities."""
-    vertices = project_to_ellipsoid(unit_vertices * semi.min(), semi)   # rounding-level touch
+    vertices = project_to_ellipsoid(unit_vertices * semi.min(), semi)  # rounding-level touch
     centre = project_to_ellipsoid(vertices[triangles].mean(axis=1), semi)
-    arrays = dict(semi_axes=semi.copy(), vertices=vertices, triangles=triangles,
-                  centre=centre, normal=unit_normal(centre, semi),
-                  area=fractions * ellipsoid_surface_area(semi),
-                  mean_curvature=ellipsoid_mean_curvature(centre, semi))
+    arrays = {
+        "semi_axes": semi.copy(),
+        "vertices": vertices,
+        "triangles": triangles,
+        "centre": centre,
+        "normal": unit_normal(centre, semi),
+        "area": fractions * ellipsoid_surface_area(semi),
+        "mean_curvature": ellipsoid_mean_curvature(centre, semi),
+    }
     for value in arrays.values():
-        value.setflags(write=False)     # shared through the cache
+        value.setflags(write=False)  # shared through the cache
     return ShapeMesh(**arrays)
 
 
@@ -95,11 +117,17 @@ def _read_cache(path: Path, key: tuple) -> tuple[np.ndarray, np.ndarray] | None:
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile):
         return None
     count = key[1]
-    if (version != FORMAT_VERSION or not np.array_equal(axes, key[0])
-            or vertices.shape != (count // 2 + 2, 3) or vertices.dtype != np.float64
-            or triangles.shape != (count, 3) or triangles.dtype != np.int64
-            or not np.all(np.isfinite(vertices))
-            or triangles.min() < 0 or triangles.max() >= len(vertices)):
+    if (
+        version != FORMAT_VERSION
+        or not np.array_equal(axes, key[0])
+        or vertices.shape != (count // 2 + 2, 3)
+        or vertices.dtype != np.float64
+        or triangles.shape != (count, 3)
+        or triangles.dtype != np.int64
+        or not np.all(np.isfinite(vertices))
+        or triangles.min() < 0
+        or triangles.max() >= len(vertices)
+    ):
         return None
     return vertices, triangles
 
@@ -110,8 +138,13 @@ def _write_cache(path: Path, key: tuple, vertices: np.ndarray, triangles: np.nda
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.stem, suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, format_version=FORMAT_VERSION, semi_axes=np.array(key[0]),
-                     vertices=vertices, triangles=triangles)
+            np.savez(
+                fh,
+                format_version=FORMAT_VERSION,
+                semi_axes=np.array(key[0]),
+                vertices=vertices,
+                triangles=triangles,
+            )
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)

@@ -18,9 +18,9 @@ from scipy.spatial import ConvexHull
 
 from edem_cli.mesh.geometry import project_to_ellipsoid
 
-FSCALE = 1.2        # rest length / rms bar length: every bar pushes (Persson & Strang)
-DELTAT = 0.2        # pseudo-time step of the force iteration (Persson & Strang)
-DPTOL = 1e-3        # stop when the largest node move < DPTOL * mean edge length ...
+FSCALE = 1.2  # rest length / rms bar length: every bar pushes (Persson & Strang)
+DELTAT = 0.2  # pseudo-time step of the force iteration (Persson & Strang)
+DPTOL = 1e-3  # stop when the largest node move < DPTOL * mean edge length ...
 MAX_ITERATIONS = 300  # ... or after this many steps (defects keep gliding slowly; see relax)
 
 
@@ -36,8 +36,9 @@ def spiral_nodes(semi: np.ndarray, n: int) -> np.ndarray:
     f = (np.arange(256) + 0.5) * (2.0 * np.pi / 256)
     st, ct = np.sin(t)[:, None], np.cos(t)[:, None]
     sf, cf = np.sin(f)[None, :], np.cos(f)[None, :]
-    cross = np.stack(np.broadcast_arrays(b * c * st * ct, a * c * st**2 * cf,
-                                         a * b * st**2 * sf), axis=-1)
+    cross = np.stack(
+        np.broadcast_arrays(b * c * st * ct, a * c * st**2 * cf, a * b * st**2 * sf), axis=-1
+    )
     density = 2.0 * np.pi * np.linalg.norm(cross, axis=-1).mean(axis=1)
     cum = np.concatenate(([0.0], np.cumsum(0.5 * (density[1:] + density[:-1]) * (t[1] - t[0]))))
     theta = np.interp((np.arange(n) + 0.5) / n * cum[-1], cum, t)
@@ -49,8 +50,9 @@ def spiral_nodes(semi: np.ndarray, n: int) -> np.ndarray:
     turn = np.cumsum(spacing / (arc[-1] * np.maximum(np.sin(theta), 1e-300))) % 1.0
     phi = np.interp(turn * arc[-1], arc, fg)
     nodes = np.empty((n, 3))
-    nodes[:, order] = np.column_stack((a * np.cos(theta), b * np.sin(theta) * np.cos(phi),
-                                       c * np.sin(theta) * np.sin(phi)))
+    nodes[:, order] = np.column_stack(
+        (a * np.cos(theta), b * np.sin(theta) * np.cos(phi), c * np.sin(theta) * np.sin(phi))
+    )
     return nodes
 
 
@@ -75,27 +77,35 @@ def adjacency(tri: np.ndarray, n_nodes: int) -> tuple[np.ndarray, ...]:
     key = np.minimum(half[:, 0], half[:, 1]) * n_nodes + np.maximum(half[:, 0], half[:, 1])
     order = np.argsort(key, kind="stable").reshape(-1, 2)
     if np.any(key[order[:, 0]] != key[order[:, 1]]) or np.any(
-            half[order[:, 0], 0] != half[order[:, 1], 1]):
+        half[order[:, 0], 0] != half[order[:, 1], 1]
+    ):
         raise RuntimeError("mesh: triangulation is not a closed, consistently oriented manifold")
     t, m = order % len(tri), order // len(tri)
     return t[:, 0], m[:, 0], t[:, 1], m[:, 1], key[order[:, 0]]
 
 
-def corner_cotangents(p: np.ndarray, tri: np.ndarray,
-                       semi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def corner_cotangents(
+    p: np.ndarray, tri: np.ndarray, semi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """Cotangents (T, 3) of the flat triangles' corner angles and the facing test (T,): the
     right-hand normal against grad P at the first corner (False: the triangle is folded)."""
     q0, q1, q2 = p[tri[:, 0]], p[tri[:, 1]], p[tri[:, 2]]
-    e0, e1, e2 = q2 - q1, q0 - q2, q1 - q0           # edge opposite corner 0, 1, 2
+    e0, e1, e2 = q2 - q1, q0 - q2, q1 - q0  # edge opposite corner 0, 1, 2
     normal = np.cross(e2, -e1)
     twice_area = np.sqrt(np.einsum("ij,ij->i", normal, normal))
-    dots = -np.column_stack((np.einsum("ij,ij->i", e1, e2), np.einsum("ij,ij->i", e2, e0),
-                             np.einsum("ij,ij->i", e0, e1)))
+    dots = -np.column_stack(
+        (
+            np.einsum("ij,ij->i", e1, e2),
+            np.einsum("ij,ij->i", e2, e0),
+            np.einsum("ij,ij->i", e0, e1),
+        )
+    )
     return dots / twice_area[:, None], np.einsum("ij,ij->i", normal, q0 / semi**2) > 0.0
 
 
-def delaunay_flips(p: np.ndarray, tri: np.ndarray, semi: np.ndarray,
-                    adj: tuple | None = None) -> tuple:
+def delaunay_flips(
+    p: np.ndarray, tri: np.ndarray, semi: np.ndarray, adj: tuple | None = None
+) -> tuple:
     """Lawson edge flips until every edge is locally Delaunay on the flat-triangle surface
     (cot alpha + cot beta >= 0 for the two angles opposite an edge; Bobenko & Springborn 2007,
     Discrete Comput. Geom. 38:740). Returns (triangles, adjacency, all triangles face out).
@@ -117,17 +127,17 @@ def delaunay_flips(p: np.ndarray, tri: np.ndarray, semi: np.ndarray,
         np.minimum.at(rank, t2[cand], order)
         cand = cand[(rank[t1[cand]] == order) & (rank[t2[cand]] == order)]
         i, j = tri[t1[cand], m1[cand]], tri[t1[cand], (m1[cand] + 1) % 3]
-        k, l = tri[t1[cand], (m1[cand] + 2) % 3], tri[t2[cand], (m2[cand] + 2) % 3]
-        # The new edge k-l must not exist already, nor come from two flips at once.
-        new = np.minimum(k, l) * len(p) + np.maximum(k, l)
+        k, m = tri[t1[cand], (m1[cand] + 2) % 3], tri[t2[cand], (m2[cand] + 2) % 3]
+        # The new edge k-m must not exist already, nor come from two flips at once.
+        new = np.minimum(k, m) * len(p) + np.maximum(k, m)
         _, first, count = np.unique(new, return_index=True, return_counts=True)
         keep = np.zeros(cand.size, bool)
         keep[first[count == 1]] = True
         keep &= ~np.isin(new, key)
         if not keep.any():
             break
-        tri[t1[cand[keep]]] = np.column_stack((i, l, k))[keep]
-        tri[t2[cand[keep]]] = np.column_stack((l, j, k))[keep]
+        tri[t1[cand[keep]]] = np.column_stack((i, m, k))[keep]
+        tri[t2[cand[keep]]] = np.column_stack((m, j, k))[keep]
         adj = adjacency(tri, len(p))
     return tri, adj, bool(outward.all())
 
@@ -150,13 +160,17 @@ def relax(semi: np.ndarray, n_nodes: int) -> tuple[np.ndarray, np.ndarray]:
         rest = FSCALE * np.sqrt(np.mean(length**2))
         fvec = (np.maximum(rest - length, 0.0) / length)[:, None] * vec
         # Fixed-order sums (np.bincount), never order-dependent scatter: same inputs, same bits.
-        force = np.column_stack([np.bincount(b0, fvec[:, k], n_nodes)
-                                 - np.bincount(b1, fvec[:, k], n_nodes) for k in range(3)])
+        force = np.column_stack(
+            [
+                np.bincount(b0, fvec[:, k], n_nodes) - np.bincount(b1, fvec[:, k], n_nodes)
+                for k in range(3)
+            ]
+        )
         moved = project_to_ellipsoid(p + DELTAT * force, semi)
         step = np.max(np.linalg.norm(moved - p, axis=1))
         p = moved
         tri, adj, outward = delaunay_flips(p, tri, semi, adj)
-        if not outward:               # a node jumped a neighbour: start over from the hull
+        if not outward:  # a node jumped a neighbour: start over from the hull
             tri, adj, _ = delaunay_flips(p, hull_triangles(p), semi)
         if step < DPTOL * length.mean():
             break

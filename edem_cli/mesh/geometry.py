@@ -39,7 +39,7 @@ def project_to_ellipsoid(points, semi_axes) -> np.ndarray:
     inv2 = 1.0 / check_semi_axes(semi_axes) ** 2
     p = np.array(points, dtype=np.float64).reshape(-1, 3)
     for _ in range(60):
-        g = p * inv2                                  # grad P / 2
+        g = p * inv2  # grad P / 2
         f = np.einsum("ij,ij->i", p, g) - 1.0
         if np.max(np.abs(f), initial=0.0) < NEWTON_TOL:
             break
@@ -77,15 +77,17 @@ def target_patch_count(semi_axes, patches_per_unit_sphere) -> int:
     2868, 3506, 4142, 4780, 5418 against 956, 1564, 2204, 2812, 3516, 4092, 4732, 5340."""
     semi = check_semi_axes(semi_axes)
     if not np.isfinite(patches_per_unit_sphere) or patches_per_unit_sphere <= 0:
-        raise ValueError(f"patches_per_unit_sphere must be positive, got "
-                         f"{patches_per_unit_sphere!r}")
+        raise ValueError(
+            f"patches_per_unit_sphere must be positive, got {patches_per_unit_sphere!r}"
+        )
     a, b, c = semi / semi.min()
     t = patches_per_unit_sphere * (a * b + b * c + c * a) / 3.0
     return max(4, 2 * int(np.floor(t / 2.0 + 0.5)))
 
 
-def subdivide(vertices: np.ndarray, triangles: np.ndarray, semi: np.ndarray,
-              levels: int) -> np.ndarray:
+def subdivide(
+    vertices: np.ndarray, triangles: np.ndarray, semi: np.ndarray, levels: int
+) -> np.ndarray:
     """Corners (T, 4**levels, 3, 3) of the sub-triangles of each surface triangle after
     `levels` rounds of midpoint subdivision: the barycentric lattice i/n, n = 2**levels, is
     projected onto the surface (each lattice point once), then gathered per sub-triangle.
@@ -99,14 +101,19 @@ def subdivide(vertices: np.ndarray, triangles: np.ndarray, semi: np.ndarray,
     lattice = np.einsum("pv,tvd->tpd", bary, vertices[triangles])
     lattice = project_to_ellipsoid(lattice.reshape(-1, 3), semi).reshape(lattice.shape)
     i, j = i[:n, :n].ravel(), j[:n, :n].ravel()
-    up, down = i + j <= n - 1, i + j <= n - 2        # n(n+1)/2 + n(n-1)/2 = n^2
-    sub = np.concatenate((np.column_stack((index[i, j], index[i + 1, j], index[i, j + 1]))[up],
-                          np.column_stack((index[i + 1, j], index[i + 1, j + 1],
-                                           index[i, j + 1]))[down]))
+    up, down = i + j <= n - 1, i + j <= n - 2  # n(n+1)/2 + n(n-1)/2 = n^2
+    sub = np.concatenate(
+        (
+            np.column_stack((index[i, j], index[i + 1, j], index[i, j + 1]))[up],
+            np.column_stack((index[i + 1, j], index[i + 1, j + 1], index[i, j + 1]))[down],
+        )
+    )
     return lattice[:, sub]
 
 
 def flat_areas(corners: np.ndarray) -> np.ndarray:
     """Areas (...) of flat triangles with corners (..., 3, 3)."""
-    return 0.5 * np.linalg.norm(np.cross(corners[..., 1, :] - corners[..., 0, :],
-                                         corners[..., 2, :] - corners[..., 0, :]), axis=-1)
+    return 0.5 * np.linalg.norm(
+        np.cross(corners[..., 1, :] - corners[..., 0, :], corners[..., 2, :] - corners[..., 0, :]),
+        axis=-1,
+    )

@@ -27,15 +27,22 @@ MAX_OVERLAP_FRACTION = 0.3
 
 def _diverged(state: ParticleState, sim: Simulation, what: str) -> SimulationDiverged:
     if sim.dt > sim.safe_dt:
-        advice = (f"try a smaller time.dt (now {sim.dt:.3g} s; the safe estimate is "
-                  f"{sim.safe_dt:.3g} s, and time.dt = \"auto\" uses it)")
+        advice = (
+            f"try a smaller time.dt (now {sim.dt:.3g} s; the safe estimate is "
+            f'{sim.safe_dt:.3g} s, and time.dt = "auto" uses it)'
+        )
     else:
-        advice = (f"the time step ({sim.dt:.3g} s) is already within the safe estimate, so the "
-                  "overlap is physical: the particles are too soft for Hertz contact at these "
-                  "speeds; raise youngs_modulus, or set contact.impact_velocity to the real "
-                  "impact speed so that dt = \"auto\" resolves it")
-    return SimulationDiverged(f"the simulation diverged at step {state.step + 1}: {what}. The "
-                              f"last checkpoint is kept; {advice}.", detail=what)
+        advice = (
+            f"the time step ({sim.dt:.3g} s) is already within the safe estimate, so the "
+            "overlap is physical: the particles are too soft for Hertz contact at these "
+            "speeds; raise youngs_modulus, or set contact.impact_velocity to the real "
+            'impact speed so that dt = "auto" resolves it'
+        )
+    return SimulationDiverged(
+        f"the simulation diverged at step {state.step + 1}: {what}. The "
+        f"last checkpoint is kept; {advice}.",
+        detail=what,
+    )
 
 
 class ContactStage:
@@ -79,8 +86,13 @@ class ContactStage:
         """Deepest particle-particle overlap of the last evaluation (m)."""
         return float(self.overlap.max()) if len(self.overlap) else 0.0
 
-    def pair_forces(self, state: ParticleState, contacts: ContactList, rotation: np.ndarray,
-                    omega_inertial: np.ndarray) -> float:
+    def pair_forces(
+        self,
+        state: ParticleState,
+        contacts: ContactList,
+        rotation: np.ndarray,
+        omega_inertial: np.ndarray,
+    ) -> float:
         """Forces and torques of every candidate pair at the current positions and
         velocities (rotation rows (N, 9) and inertial angular velocities (N, 3) of the same
         state); update the contact history; return the elastic energy of the pairs (J)."""
@@ -92,17 +104,46 @@ class ContactStage:
             # A new list: its slots hold nothing yet, and the kernel writes them all.
             self.status.fill(kernels.UNSET)
             self._pairs = pairs
-        pair_forces = (kernels.pair_forces_parallel if len(pairs) >= PARALLEL_FROM
-                       else kernels.pair_forces_serial)
+        pair_forces = (
+            kernels.pair_forces_parallel
+            if len(pairs) >= PARALLEL_FROM
+            else kernels.pair_forces_serial
+        )
         energy, worst, lowest = pair_forces(
-            pairs, contacts.start_i, contacts.slot_j, state.position,
-            None if self.spheres_only else rotation, state.velocity,
-            omega_inertial, state.semi_axes, self.inverse_semi_axes, self.bounding,
-            self.is_sphere, self.inverse_smallest, state.mass, state.material, sim.e_star,
-            sim.g_star, self.tangential_damping, self.box, sim.periodic, sim.damping,
-            sim.friction, sim.dt, sim.friction_model, contacts.tau1, contacts.tau2,
-            contacts.history, self.second_force, self.second_torque, self.overlap, self.status,
-            self.first_force, self.first_torque, self.chunk)
+            pairs,
+            contacts.start_i,
+            contacts.slot_j,
+            state.position,
+            None if self.spheres_only else rotation,
+            state.velocity,
+            omega_inertial,
+            state.semi_axes,
+            self.inverse_semi_axes,
+            self.bounding,
+            self.is_sphere,
+            self.inverse_smallest,
+            state.mass,
+            state.material,
+            sim.e_star,
+            sim.g_star,
+            self.tangential_damping,
+            self.box,
+            sim.periodic,
+            sim.damping,
+            sim.friction,
+            sim.dt,
+            sim.friction_model,
+            contacts.tau1,
+            contacts.tau2,
+            contacts.history,
+            self.second_force,
+            self.second_torque,
+            self.overlap,
+            self.status,
+            self.first_force,
+            self.first_torque,
+            self.chunk,
+        )
         if len(pairs) and (lowest < 0 or worst > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
         return energy
@@ -115,24 +156,43 @@ class ContactStage:
         # Support |D R n| of each particle along each wall normal, minus its height.
         rn = np.einsum("nij,wj->nwi", rows, sim.wall_normal)
         support = np.linalg.norm(rn * state.semi_axes[:, None, :], axis=2)
-        height = np.einsum("wk,nwk->nw", sim.wall_normal,
-                           state.position[:, None, :] - sim.wall_point[None, :, :])
+        height = np.einsum(
+            "wk,nwk->nw", sim.wall_normal, state.position[:, None, :] - sim.wall_point[None, :, :]
+        )
         depth = (support - height).max(axis=1)
         i = int(np.argmax(depth / self.smallest))
-        raise _diverged(state, sim, f"{sim.labels[i]} penetrates a wall by {depth[i]:.3g} m, "
-                        f"more than {MAX_OVERLAP_FRACTION:g} of its smallest semi-axis")
+        raise _diverged(
+            state,
+            sim,
+            f"{sim.labels[i]} penetrates a wall by {depth[i]:.3g} m, "
+            f"more than {MAX_OVERLAP_FRACTION:g} of its smallest semi-axis",
+        )
 
 
-def _check_pair_overlaps(state: ParticleState, sim: Simulation, pairs: np.ndarray,
-                         overlap: np.ndarray, status: np.ndarray, smallest: np.ndarray) -> None:
+def _check_pair_overlaps(
+    state: ParticleState,
+    sim: Simulation,
+    pairs: np.ndarray,
+    overlap: np.ndarray,
+    status: np.ndarray,
+    smallest: np.ndarray,
+) -> None:
     if count := int((status == PATHOLOGICAL).sum()):
         i, j = pairs[int(np.argmax(status == PATHOLOGICAL))]
-        raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap so deeply "
-                        f"that a centre lies inside the other body ({count} such pair(s))")
+        raise _diverged(
+            state,
+            sim,
+            f"{sim.labels[i]} and {sim.labels[j]} overlap so deeply "
+            f"that a centre lies inside the other body ({count} such pair(s))",
+        )
     limit = MAX_OVERLAP_FRACTION * np.minimum(smallest[pairs[:, 0]], smallest[pairs[:, 1]])
     if (overlap > limit).any():
         p = int(np.argmax(overlap / limit))
         i, j = pairs[p]
-        raise _diverged(state, sim, f"{sim.labels[i]} and {sim.labels[j]} overlap by "
-                        f"{overlap[p]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of the "
-                        "smaller semi-axis")
+        raise _diverged(
+            state,
+            sim,
+            f"{sim.labels[i]} and {sim.labels[j]} overlap by "
+            f"{overlap[p]:.3g} m, more than {MAX_OVERLAP_FRACTION:g} of the "
+            "smaller semi-axis",
+        )

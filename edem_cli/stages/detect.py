@@ -52,38 +52,49 @@ class ContactList:
     rebuilds: int = 0
 
     @classmethod
-    def empty(cls, state: ParticleState, walls: int) -> "ContactList":
+    def empty(cls, state: ParticleState, walls: int) -> ContactList:
         particles = state.count
-        contacts = cls(pairs=np.empty((0, 2), np.int64), tau1=np.empty(0), tau2=np.empty(0),
-                       history=np.empty((0, 3)), wall_history=np.zeros((particles, walls, 3)),
-                       reference=np.full((particles, 3), np.nan),
-                       reference_quaternion=np.full((particles, 4), np.nan),
-                       largest_bounding=float(state.semi_axes.max()))
+        contacts = cls(
+            pairs=np.empty((0, 2), np.int64),
+            tau1=np.empty(0),
+            tau2=np.empty(0),
+            history=np.empty((0, 3)),
+            wall_history=np.zeros((particles, walls, 3)),
+            reference=np.full((particles, 3), np.nan),
+            reference_quaternion=np.full((particles, 4), np.nan),
+            largest_bounding=float(state.semi_axes.max()),
+        )
         contacts.index()
         return contacts
 
     def index(self) -> None:
         """Build the CSR views of the pair list."""
         self.start_i, self.order_j, self.start_j, self.slot_j = csr_views(
-            self.pairs, self.reference.shape[0])
+            self.pairs, self.reference.shape[0]
+        )
 
     def arrays(self) -> dict[str, np.ndarray]:
         """What a checkpoint must hold to continue bit for bit."""
-        return {"pairs": self.pairs, "tau1": self.tau1, "tau2": self.tau2,
-                "history": self.history, "wall_history": self.wall_history,
-                "reference": self.reference, "reference_quaternion": self.reference_quaternion,
-                "rebuilds": np.array(self.rebuilds, dtype=np.int64)}
+        return {
+            "pairs": self.pairs,
+            "tau1": self.tau1,
+            "tau2": self.tau2,
+            "history": self.history,
+            "wall_history": self.wall_history,
+            "reference": self.reference,
+            "reference_quaternion": self.reference_quaternion,
+            "rebuilds": np.array(self.rebuilds, dtype=np.int64),
+        }
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], state: ParticleState) -> "ContactList":
+    def from_arrays(cls, arrays: dict[str, np.ndarray], state: ParticleState) -> ContactList:
         arrays = dict(arrays)
         rebuilds = int(arrays.pop("rebuilds"))
         if "reference_quaternion" not in arrays:
             # A checkpoint of an edem before the tightened list: rebuild at the next step.
             arrays["reference"] = np.full_like(arrays["reference"], np.nan)
             arrays["reference_quaternion"] = np.full((state.count, 4), np.nan)
-        contacts = cls(**arrays, rebuilds=rebuilds,
-                       largest_bounding=float(state.semi_axes.max()))
+        contacts = cls(**arrays, rebuilds=rebuilds, largest_bounding=float(state.semi_axes.max()))
         contacts.index()
         return contacts
 
@@ -100,16 +111,33 @@ def _rebuild(state: ParticleState, sim: Simulation, contacts: ContactList) -> No
     bounding = state.semi_axes.max(axis=1)
     skin = SKIN_FRACTION * contacts.largest_bounding
     box = np.where(sim.periodic, sim.box_length, 1.0)
-    pairs = sphere_pairs(state.position, bounding, skin, sim.box_min, box, sim.periodic,
-                         parallel=state.count >= PARALLEL_FROM)
+    pairs = sphere_pairs(
+        state.position,
+        bounding,
+        skin,
+        sim.box_min,
+        box,
+        sim.periodic,
+        parallel=state.count >= PARALLEL_FROM,
+    )
     is_sphere = sphere_mask(state.semi_axes)
     if not is_sphere.all():
-        pairs = pairs[within_skin_along_centre_line(pairs, state.position, state.quaternion,
-                                                    state.semi_axes, is_sphere, skin, box,
-                                                    sim.periodic)]
+        pairs = pairs[
+            within_skin_along_centre_line(
+                pairs,
+                state.position,
+                state.quaternion,
+                state.semi_axes,
+                is_sphere,
+                skin,
+                box,
+                sim.periodic,
+            )
+        ]
     # Both lists are sorted by (i, j): sphere_pairs sorts, and the filter keeps the order.
     contacts.tau1, contacts.tau2, contacts.history = carried_over(
-        pairs, contacts.pairs, contacts.tau1, contacts.tau2, contacts.history)
+        pairs, contacts.pairs, contacts.tau1, contacts.tau2, contacts.history
+    )
     contacts.pairs = pairs
     contacts.reference = state.position.copy()
     contacts.reference_quaternion = state.quaternion.copy()
@@ -128,17 +156,27 @@ def rotation_reach(semi_axes: np.ndarray) -> np.ndarray:
     return np.where(sphere_mask(semi_axes), 0.0, 2.0 * semi_axes.max(axis=1))
 
 
-def detect(state: ParticleState, sim: Simulation, contacts: ContactList,
-           motion_squared: float | None = None) -> ContactList:
+def detect(
+    state: ParticleState,
+    sim: Simulation,
+    contacts: ContactList,
+    motion_squared: float | None = None,
+) -> ContactList:
     """Bring the candidate list up to date with the current positions and orientations (in
     place). motion_squared: the largest squared motion bound (m^2) since the last build, if
     the caller has it (the stepper's particle pass computes it during the drift)."""
     skin = SKIN_FRACTION * contacts.largest_bounding
     if motion_squared is None:
         box = np.where(sim.periodic, sim.box_length, 1.0)
-        motion_squared = max_motion_squared(state.position, state.quaternion,
-                                            contacts.reference, contacts.reference_quaternion,
-                                            rotation_reach(state.semi_axes), box, sim.periodic)
+        motion_squared = max_motion_squared(
+            state.position,
+            state.quaternion,
+            contacts.reference,
+            contacts.reference_quaternion,
+            rotation_reach(state.semi_axes),
+            box,
+            sim.periodic,
+        )
     if not motion_squared <= (0.5 * skin) ** 2:
         _rebuild(state, sim, contacts)
     return contacts

@@ -30,8 +30,9 @@ def mesh_cache_dir() -> Path:
 
 
 class ElectrostaticStage:
-    def __init__(self, state: ParticleState, sim: Simulation,
-                 held: dict[str, np.ndarray] | None = None):
+    def __init__(
+        self, state: ParticleState, sim: Simulation, held: dict[str, np.ndarray] | None = None
+    ):
         config = sim.case.electrostatics
         self.update_every = config.update_every
         self.scale = sim.electric_force_scale
@@ -44,16 +45,22 @@ class ElectrostaticStage:
             from edem_cli.bem import InducedCharge
 
             self.solver = InducedCharge(
-                state.semi_axes, state.charge, state.permittivity,
-                sim.case.medium.permittivity, sim.external_field,
-                config.patches_per_unit_sphere, config.tolerance, config.backend,
-                config.local_refinement, mesh_cache_dir())
+                state.semi_axes,
+                state.charge,
+                state.permittivity,
+                sim.case.medium.permittivity,
+                sim.external_field,
+                config.patches_per_unit_sphere,
+                config.tolerance,
+                config.backend,
+                config.local_refinement,
+                mesh_cache_dir(),
+            )
         if held and self.solver is not None:
             self.solver.bound_density = np.array(held["bound_density"], dtype=float)
             self.solver.warm_levels = np.array(held["levels"], dtype=np.int64)
             self.solver.warm_bound = np.array(held["patch_bound_density"], dtype=float)
-            self.solver.neutral_bound_density = np.array(held["neutral_bound_density"],
-                                                         dtype=float)
+            self.solver.neutral_bound_density = np.array(held["neutral_bound_density"], dtype=float)
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
@@ -75,7 +82,9 @@ class ElectrostaticStage:
                 f"the induced-charge solve did not converge at step {step} (relative "
                 f"residual {solution.report.residual:.2e} after {solution.report.iterations} "
                 "GMRES iterations); bodies may overlap too deeply. The last checkpoint is "
-                "kept.", detail="induced-charge solve did not converge")
+                "kept.",
+                detail="induced-charge solve did not converge",
+            )
         np.multiply(solution.force, self.scale, out=state.force_electric)
         np.multiply(solution.torque, self.scale, out=state.torque_electric)
         self.energy = solution.energy * self.scale
@@ -85,12 +94,19 @@ class ElectrostaticStage:
     def surface(self) -> dict[str, np.ndarray] | None:
         """The static surface datasets of the trajectory (io/trajectory.py), or None unless
         write_surface_charge is set."""
-        if self.solver is None or not self.write_surface_charge or \
-                self.solver.bodies.coarse_count == 0:
+        if (
+            self.solver is None
+            or not self.write_surface_charge
+            or self.solver.bodies.coarse_count == 0
+        ):
             return None
         bodies = self.solver.bodies
-        out = {"particle": bodies.meshed, "mesh": bodies.shape, "scale": bodies.scale,
-               "patch_start": bodies.coarse_start}
+        out = {
+            "particle": bodies.meshed,
+            "mesh": bodies.shape,
+            "scale": bodies.scale,
+            "patch_start": bodies.coarse_start,
+        }
         for k, mesh in enumerate(bodies.meshes):
             out[f"mesh_{k}/vertices"] = np.asarray(mesh.vertices)
             out[f"mesh_{k}/triangles"] = np.asarray(mesh.triangles)
@@ -98,8 +114,11 @@ class ElectrostaticStage:
 
     def surface_charge(self) -> np.ndarray | None:
         """(C,) total charge density (C/m^2) of every coarse patch at the last solve."""
-        if self.solver is None or not self.write_surface_charge or \
-                self.solver.bodies.coarse_count == 0:
+        if (
+            self.solver is None
+            or not self.write_surface_charge
+            or self.solver.bodies.coarse_count == 0
+        ):
             return None
         return self.solver.coarse_free_density() + self.solver.neutral_bound_density
 
@@ -108,8 +127,11 @@ class ElectrostaticStage:
         solved at (the held forces are in the state)."""
         if self.solver is None:
             return {}
-        return {"bound_density": self.solver.bound_density.copy(),
-                "levels": self.solver.warm_levels.copy(),
-                "patch_bound_density": self.solver.warm_bound.copy(),
-                "neutral_bound_density": self.solver.neutral_bound_density.copy(),
-                "energy": np.array([self.energy]), "solved_step": np.array([self.solved_step])}
+        return {
+            "bound_density": self.solver.bound_density.copy(),
+            "levels": self.solver.warm_levels.copy(),
+            "patch_bound_density": self.solver.warm_bound.copy(),
+            "neutral_bound_density": self.solver.neutral_bound_density.copy(),
+            "energy": np.array([self.energy]),
+            "solved_step": np.array([self.solved_step]),
+        }

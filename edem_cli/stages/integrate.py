@@ -38,32 +38,71 @@ class ParticlePass:
         self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
         self.totals = (0.0, 0.0, 0.0, 0.0)
         """The results of the last pass combined (kernels.step._pass_totals)."""
-        self.kernel = (kernels.particle_pass_parallel if state.count >= PARALLEL_FROM
-                       else kernels.particle_pass_serial)
+        self.kernel = (
+            kernels.particle_pass_parallel
+            if state.count >= PARALLEL_FROM
+            else kernels.particle_pass_serial
+        )
         self.refresh_frames(state)
 
     def refresh_frames(self, state: ParticleState) -> None:
         """Frames of the current orientations and angular velocities."""
         kernels.frames(state.quaternion, state.omega_body, self.rotation, self.omega_inertial)
 
-    def run(self, state: ParticleState, contacts: ContactList, gather: bool, close: bool,
-            open_: bool) -> None:
+    def run(
+        self, state: ParticleState, contacts: ContactList, gather: bool, close: bool, open_: bool
+    ) -> None:
         """One pass: gather (pair forces, walls, totals), close (second half-kick), open (first
         half-kick of the next step and the drift), in that order per particle."""
         sim, pairs = self.sim, self.contact
         self.totals = self.kernel(
-            gather, close, open_, sim.dt, pairs.first_force, pairs.first_torque,
-            contacts.start_j, pairs.second_force, pairs.second_torque,
+            gather,
+            close,
+            open_,
+            sim.dt,
+            pairs.first_force,
+            pairs.first_torque,
+            contacts.start_j,
+            pairs.second_force,
+            pairs.second_torque,
             sim.wall_point if len(sim.wall_point) else None,
-            sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star, pairs.tangential_damping,
-            sim.damping, sim.friction, sim.friction_model, contacts.wall_history,
-            self.wall_load, state.position, state.quaternion, state.velocity, state.omega_body,
-            state.semi_axes, pairs.smallest, state.mass, state.inertia, self.inverse_mass,
-            self.inverse_inertia, state.material, sim.gravity, state.force_electric,
-            state.torque_electric, state.force_contact, state.torque_contact, self.total_force,
-            self.total_torque, self.rotation, self.omega_inertial, contacts.reference,
-            contacts.reference_quaternion, pairs.rotation_reach, pairs.box, sim.periodic,
-            self.results)
+            sim.wall_normal,
+            sim.wall_material,
+            sim.e_star,
+            sim.g_star,
+            pairs.tangential_damping,
+            sim.damping,
+            sim.friction,
+            sim.friction_model,
+            contacts.wall_history,
+            self.wall_load,
+            state.position,
+            state.quaternion,
+            state.velocity,
+            state.omega_body,
+            state.semi_axes,
+            pairs.smallest,
+            state.mass,
+            state.inertia,
+            self.inverse_mass,
+            self.inverse_inertia,
+            state.material,
+            sim.gravity,
+            state.force_electric,
+            state.torque_electric,
+            state.force_contact,
+            state.torque_contact,
+            self.total_force,
+            self.total_torque,
+            self.rotation,
+            self.omega_inertial,
+            contacts.reference,
+            contacts.reference_quaternion,
+            pairs.rotation_reach,
+            pairs.box,
+            sim.periodic,
+            self.results,
+        )
 
     def wall_energy(self) -> float:
         """Elastic energy of the wall contacts of the last gathering pass (J)."""

@@ -13,10 +13,11 @@ import shutil
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Callable, Iterable, Sequence
+from typing import Any
 
 import h5py
 import numpy as np
@@ -27,10 +28,20 @@ TIMEOUT = 120
 OMIT = None
 """Pass a key as None to leave it out of the generated table."""
 
-GLASS = {"name": "glass", "density": 2500.0, "youngs_modulus": 1e7, "poisson_ratio": 0.25,
-         "permittivity": 5.0}
-STEEL = {"name": "steel", "density": 7800.0, "youngs_modulus": 2e8, "poisson_ratio": 0.3,
-         "permittivity": 1.0}
+GLASS = {
+    "name": "glass",
+    "density": 2500.0,
+    "youngs_modulus": 1e7,
+    "poisson_ratio": 0.25,
+    "permittivity": 5.0,
+}
+STEEL = {
+    "name": "steel",
+    "density": 7800.0,
+    "youngs_modulus": 2e8,
+    "poisson_ratio": 0.3,
+    "permittivity": 1.0,
+}
 
 
 # --------------------------------------------------------------------------- case text
@@ -55,8 +66,9 @@ def toml_value(value: Any) -> str:
 
 
 def _lines(keys: dict) -> str:
-    return "".join(f"{key} = {toml_value(value)}\n" for key, value in keys.items()
-                   if value is not OMIT)
+    return "".join(
+        f"{key} = {toml_value(value)}\n" for key, value in keys.items() if value is not OMIT
+    )
 
 
 def table(header: str, **keys) -> str:
@@ -76,15 +88,27 @@ def material(**keys) -> str:
 
 def particle(**keys) -> str:
     """A [[particle]] entry: a glass tri-axial ellipsoid at the origin unless overridden."""
-    defaults = {"material": "glass", "semi_axes": [1.5e-3, 1.0e-3, 0.5e-3],
-                "position": [0.0, 0.0, 0.0]}
+    defaults = {
+        "material": "glass",
+        "semi_axes": [1.5e-3, 1.0e-3, 0.5e-3],
+        "position": [0.0, 0.0, 0.0],
+    }
     return array_entry("particle", **{**defaults, **keys})
 
 
-def case_text(*, name: str | None = "case", dt: Any = 1e-5, steps: Any = 10,
-              duration: Any = OMIT, output_every: Any = 5, checkpoint_every: Any = OMIT,
-              gravity: Sequence[float] | None = None, materials: Iterable[str] | None = None,
-              particles: Iterable[str] | None = None, extra: str = "") -> str:
+def case_text(
+    *,
+    name: str | None = "case",
+    dt: Any = 1e-5,
+    steps: Any = 10,
+    duration: Any = OMIT,
+    output_every: Any = 5,
+    checkpoint_every: Any = OMIT,
+    gravity: Sequence[float] | None = None,
+    materials: Iterable[str] | None = None,
+    particles: Iterable[str] | None = None,
+    extra: str = "",
+) -> str:
     """A complete small case file. `materials` and `particles` are lists of entries made
     with material()/particle() (one glass material and one particle by default); `extra`
     is appended verbatim (more tables, walls, populations...)."""
@@ -92,8 +116,14 @@ def case_text(*, name: str | None = "case", dt: Any = 1e-5, steps: Any = 10,
     text = head
     if gravity is not None:
         text += table("field", gravity=list(gravity))
-    text += table("time", dt=dt, steps=steps, duration=duration, output_every=output_every,
-                  checkpoint_every=checkpoint_every)
+    text += table(
+        "time",
+        dt=dt,
+        steps=steps,
+        duration=duration,
+        output_every=output_every,
+        checkpoint_every=checkpoint_every,
+    )
     text += "".join(materials if materials is not None else [material()])
     text += "".join(particles if particles is not None else [particle()])
     return text + extra
@@ -105,44 +135,79 @@ def replace_once(text: str, old: str, new: str) -> str:
     return text.replace(old, new)
 
 
-def tumbling_case(name: str = "tumble", steps: int = 600, output_every: int = 7,
-                  checkpoint_every: int = 45, dt: float = 2e-5) -> str:
+def tumbling_case(
+    name: str = "tumble",
+    steps: int = 600,
+    output_every: int = 7,
+    checkpoint_every: int = 45,
+    dt: float = 2e-5,
+) -> str:
     """Three asymmetric ellipsoids spinning about non-principal axes, falling under gravity:
     every component of position, velocity, quaternion and angular velocity changes each
     step, so any difference between two runs shows up in the frames."""
     return case_text(
-        name=name, dt=dt, steps=steps, output_every=output_every,
-        checkpoint_every=checkpoint_every, gravity=[0.3, -0.2, -9.81],
+        name=name,
+        dt=dt,
+        steps=steps,
+        output_every=output_every,
+        checkpoint_every=checkpoint_every,
+        gravity=[0.3, -0.2, -9.81],
         particles=[
-            particle(semi_axes=[1.5e-3, 1.0e-3, 0.5e-3], position=[0.0, 0.0, 0.0],
-                     velocity=[0.05, 0.0, 0.2], angular_velocity=[30.0, 1.0, 0.5]),
-            particle(semi_axes=[2.0e-3, 0.5e-3, 0.7e-3], position=[0.01, 0.0, 0.0],
-                     euler=[0.3, 1.1, -0.7], angular_velocity=[0.0, 5.0, 40.0],
-                     charge=1e-13),
-            particle(semi_axes=[1.2e-3, 0.9e-3, 0.6e-3], position=[0.02, 0.0, 0.0],
-                     orientation=[0.1, -0.2, 0.3826834, 0.9238795],
-                     velocity=[0.0, 0.1, 0.0], angular_velocity=[-12.0, 25.0, 7.0]),
-        ])
+            particle(
+                semi_axes=[1.5e-3, 1.0e-3, 0.5e-3],
+                position=[0.0, 0.0, 0.0],
+                velocity=[0.05, 0.0, 0.2],
+                angular_velocity=[30.0, 1.0, 0.5],
+            ),
+            particle(
+                semi_axes=[2.0e-3, 0.5e-3, 0.7e-3],
+                position=[0.01, 0.0, 0.0],
+                euler=[0.3, 1.1, -0.7],
+                angular_velocity=[0.0, 5.0, 40.0],
+                charge=1e-13,
+            ),
+            particle(
+                semi_axes=[1.2e-3, 0.9e-3, 0.6e-3],
+                position=[0.02, 0.0, 0.0],
+                orientation=[0.1, -0.2, 0.3826834, 0.9238795],
+                velocity=[0.0, 0.1, 0.0],
+                angular_velocity=[-12.0, 25.0, 7.0],
+            ),
+        ],
+    )
 
 
-def colliding_case(name: str = "collide", steps: int = 550, output_every: int = 23,
-                   checkpoint_every: int = 110) -> str:
+def colliding_case(
+    name: str = "collide", steps: int = 550, output_every: int = 23, checkpoint_every: int = 110
+) -> str:
     """Two spinning tri-axial ellipsoids in an oblique, frictional collision above a floor:
     with dt = 1.5 us they touch from about step 230 to 325, so a resume at step 275 restarts
     in the middle of a contact (tangential spring history included)."""
     return case_text(
-        name=name, dt=1.5e-6, steps=steps, output_every=output_every,
-        checkpoint_every=checkpoint_every, gravity=[0.0, 0.0, -9.81],
+        name=name,
+        dt=1.5e-6,
+        steps=steps,
+        output_every=output_every,
+        checkpoint_every=checkpoint_every,
+        gravity=[0.0, 0.0, -9.81],
         extra=table("contact", restitution=0.5, friction=0.3)
-        + array_entry("wall", point=[0.0, 0.0, -0.75e-3], normal=[0.0, 0.0, 1.0],
-                      material="glass"),
+        + array_entry("wall", point=[0.0, 0.0, -0.75e-3], normal=[0.0, 0.0, 1.0], material="glass"),
         particles=[
-            particle(semi_axes=[1.0e-3, 0.6e-3, 0.4e-3], position=[-1.05e-3, 0.0, 0.1e-3],
-                     velocity=[0.5, 0.05, 0.0], angular_velocity=[20.0, -10.0, 30.0],
-                     euler=[0.1, 0.2, 0.3]),
-            particle(semi_axes=[0.9e-3, 0.7e-3, 0.5e-3], position=[1.05e-3, 0.0, -0.1e-3],
-                     velocity=[-0.5, -0.05, 0.0], angular_velocity=[-15.0, 25.0, 5.0]),
-        ])
+            particle(
+                semi_axes=[1.0e-3, 0.6e-3, 0.4e-3],
+                position=[-1.05e-3, 0.0, 0.1e-3],
+                velocity=[0.5, 0.05, 0.0],
+                angular_velocity=[20.0, -10.0, 30.0],
+                euler=[0.1, 0.2, 0.3],
+            ),
+            particle(
+                semi_axes=[0.9e-3, 0.7e-3, 0.5e-3],
+                position=[1.05e-3, 0.0, -0.1e-3],
+                velocity=[-0.5, -0.05, 0.0],
+                angular_velocity=[-15.0, 25.0, 5.0],
+            ),
+        ],
+    )
 
 
 def write(path: Path, text: str) -> Path:
@@ -158,14 +223,42 @@ CONTRACT_STEPS = 10
 CONTRACT_OUTPUT_EVERY = 3
 CONTRACT_PARTICLES = [
     # (material, density, permittivity, keys of the [[particle]] entry)
-    ("glass", 2500.0, 5.0, dict(semi_axes=[1.5e-3, 1.0e-3, 0.5e-3], position=[0.0, 0.0, 0.0],
-                                velocity=[0.05, 0.0, 0.2], angular_velocity=[30.0, 1.0, 0.5])),
-    ("steel", 7800.0, 1.0, dict(semi_axes=[2.0e-3, 0.5e-3, 0.7e-3], position=[0.01, 0.0, 0.0],
-                                euler=[0.3, 1.1, -0.7], angular_velocity=[0.0, 5.0, 40.0],
-                                charge=1e-13)),
-    ("glass", 2500.0, 5.0, dict(semi_axes=[1.2e-3, 0.9e-3, 0.6e-3], position=[0.02, 0.0, 0.0],
-                                orientation=[0.0, 0.0, 1.0, 1.0], velocity=[0.0, 0.1, 0.0],
-                                angular_velocity=[-12.0, 25.0, 7.0], charge=-2e-14)),
+    (
+        "glass",
+        2500.0,
+        5.0,
+        {
+            "semi_axes": [1.5e-3, 1.0e-3, 0.5e-3],
+            "position": [0.0, 0.0, 0.0],
+            "velocity": [0.05, 0.0, 0.2],
+            "angular_velocity": [30.0, 1.0, 0.5],
+        },
+    ),
+    (
+        "steel",
+        7800.0,
+        1.0,
+        {
+            "semi_axes": [2.0e-3, 0.5e-3, 0.7e-3],
+            "position": [0.01, 0.0, 0.0],
+            "euler": [0.3, 1.1, -0.7],
+            "angular_velocity": [0.0, 5.0, 40.0],
+            "charge": 1e-13,
+        },
+    ),
+    (
+        "glass",
+        2500.0,
+        5.0,
+        {
+            "semi_axes": [1.2e-3, 0.9e-3, 0.6e-3],
+            "position": [0.02, 0.0, 0.0],
+            "orientation": [0.0, 0.0, 1.0, 1.0],
+            "velocity": [0.0, 0.1, 0.0],
+            "angular_velocity": [-12.0, 25.0, 7.0],
+            "charge": -2e-14,
+        },
+    ),
 ]
 
 
@@ -173,9 +266,14 @@ def contract_case(name: str, steps: int) -> str:
     """Three ellipsoids of two materials, one default orientation, one by Euler angles, one
     by an unnormalised quaternion, under gravity."""
     return case_text(
-        name=name, dt=CONTRACT_DT, steps=steps, output_every=CONTRACT_OUTPUT_EVERY,
-        gravity=[0.0, 0.0, -9.81], materials=[material(), material(**STEEL)],
-        particles=[particle(material=mat, **keys) for mat, _, _, keys in CONTRACT_PARTICLES])
+        name=name,
+        dt=CONTRACT_DT,
+        steps=steps,
+        output_every=CONTRACT_OUTPUT_EVERY,
+        gravity=[0.0, 0.0, -9.81],
+        materials=[material(), material(**STEEL)],
+        particles=[particle(material=mat, **keys) for mat, _, _, keys in CONTRACT_PARTICLES],
+    )
 
 
 # --------------------------------------------------------------------------- running
@@ -185,11 +283,13 @@ def edem_command(*args: str | os.PathLike) -> list[str]:
     return [sys.executable, "-m", "edem_cli", *map(str, args)]
 
 
-def run_edem(cwd: Path, *args: str | os.PathLike,
-             timeout: float = TIMEOUT) -> subprocess.CompletedProcess:
+def run_edem(
+    cwd: Path, *args: str | os.PathLike, timeout: float = TIMEOUT
+) -> subprocess.CompletedProcess:
     """Run `edem ARGS...` in `cwd` like a user at a shell (stdout/stderr captured)."""
-    return subprocess.run(edem_command(*args), cwd=cwd, capture_output=True, text=True,
-                          timeout=timeout)
+    return subprocess.run(
+        edem_command(*args), cwd=cwd, capture_output=True, text=True, timeout=timeout
+    )
 
 
 def run_many(calls: Sequence[tuple[Path, Sequence[str]]]) -> list[subprocess.CompletedProcess]:
@@ -217,8 +317,7 @@ class Outcome:
     """snapshot(work) just before the call."""
 
 
-def run_scenarios(scenarios: dict[str, Scenario], source: Path,
-                  root: Path) -> dict[str, Outcome]:
+def run_scenarios(scenarios: dict[str, Scenario], source: Path, root: Path) -> dict[str, Outcome]:
     """Copy `source` to root/<name> for every scenario, prepare it, and run all the calls
     concurrently."""
     works, befores = {}, {}
@@ -229,14 +328,18 @@ def run_scenarios(scenarios: dict[str, Scenario], source: Path,
             scenario.prepare(work)
         works[name], befores[name] = work, snapshot(work)
     results = run_many([(works[name], list(s.args)) for name, s in scenarios.items()])
-    return {name: Outcome(result, works[name], befores[name])
-            for name, result in zip(scenarios, results)}
+    return {
+        name: Outcome(result, works[name], befores[name])
+        for name, result in zip(scenarios, results)
+    }
 
 
 def describe(result: subprocess.CompletedProcess) -> str:
     """For assertion messages."""
-    return (f"exit {result.returncode}\n--- stdout ---\n{result.stdout}\n"
-            f"--- stderr ---\n{result.stderr}")
+    return (
+        f"exit {result.returncode}\n--- stdout ---\n{result.stdout}\n"
+        f"--- stderr ---\n{result.stderr}"
+    )
 
 
 def assert_ok(result: subprocess.CompletedProcess) -> None:
@@ -251,8 +354,9 @@ def assert_bad_input(result: subprocess.CompletedProcess, *fragments: str) -> No
     assert "Traceback" not in err, describe(result)
     assert err.strip(), "no message on stderr"
     assert "\n\n" not in err.strip(), f"message is not one paragraph:\n{err}"
-    assert any(line.startswith("error:") for line in err.splitlines()), \
+    assert any(line.startswith("error:") for line in err.splitlines()), (
         f"no line starts with 'error:':\n{err}"
+    )
     for fragment in fragments:
         assert fragment in err, f"{fragment!r} not in the message:\n{err}"
 
@@ -297,9 +401,11 @@ def h5_datasets(path: Path, group: str = "/") -> dict[str, np.ndarray]:
     """Every dataset under `group` of an HDF5 file, by full name, read into memory."""
     found: dict[str, np.ndarray] = {}
     with h5py.File(path, "r") as file:
+
         def visit(name, obj):
             if isinstance(obj, h5py.Dataset):
                 found[f"{group.strip('/')}/{name}".strip("/")] = obj[()]
+
         file[group].visititems(visit)
     return found
 
@@ -307,8 +413,11 @@ def h5_datasets(path: Path, group: str = "/") -> dict[str, np.ndarray]:
 def exactly_equal(a: np.ndarray, b: np.ndarray) -> bool:
     """Same shape, dtype and values (NaN equal to NaN, e.g. unset reference positions)."""
     a, b = np.asarray(a), np.asarray(b)
-    return (a.shape == b.shape and a.dtype == b.dtype
-            and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"))
+    return (
+        a.shape == b.shape
+        and a.dtype == b.dtype
+        and np.array_equal(a, b, equal_nan=a.dtype.kind in "fc")
+    )
 
 
 def h5_attrs(path: Path, group: str = "/") -> dict[str, Any]:

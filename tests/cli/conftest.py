@@ -6,9 +6,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
-from cli_helpers import (CONTRACT_STEPS, assert_ok, assert_unchanged, contract_case,
-                         run_many, snapshot, write)
+from cli_helpers import (
+    CONTRACT_STEPS,
+    assert_ok,
+    assert_unchanged,
+    contract_case,
+    run_many,
+    snapshot,
+    write,
+)
 
 
 @dataclass
@@ -30,7 +36,6 @@ def contract_runs(tmp_path_factory) -> ContractRuns:
     for result in run_many([(root, ["run", "case.toml"]), (root, ["run", "zero.toml"])]):
         assert_ok(result)
     return ContractRuns(root=root, run=root / "runs" / "contract", zero=root / "runs" / "zero")
-
 
 
 COMMANDS = {

@@ -6,7 +6,6 @@ from __future__ import annotations
 import re
 
 import h5py
-
 from cli_helpers import CONTRACT_PARTICLES, assert_bad_input, assert_ok, ellipsoid_mass
 
 
@@ -14,8 +13,9 @@ def test_check_prints_particle_count_and_mass(contract_commands):
     result = contract_commands["check"]
     assert_ok(result)
     assert re.search(r"^particles\s+3\b", result.stdout, re.MULTILINE), result.stdout
-    masses = [ellipsoid_mass(keys["semi_axes"], density)
-              for _, density, _, keys in CONTRACT_PARTICLES]
+    masses = [
+        ellipsoid_mass(keys["semi_axes"], density) for _, density, _, keys in CONTRACT_PARTICLES
+    ]
     mass_line = next(line for line in result.stdout.splitlines() if line.startswith("mass"))
     assert f"{min(masses):.4g}" in mass_line and f"{max(masses):.4g}" in mass_line, mass_line
     assert f"total {sum(masses):.4g} kg" in mass_line, mass_line

@@ -2,17 +2,24 @@
 checkpoint and suggests a time step; an explicit dt above the safe bound warns."""
 
 import h5py
-
 from cli_helpers import case_text, particle, run_edem, write
 
 
 def _colliding_spheres(dt: float, checkpoint_every: int = 2, gap: float = 0.4e-3) -> str:
-    return case_text(dt=dt, steps=400, output_every=1, checkpoint_every=checkpoint_every,
-                     particles=[
-                         particle(semi_axes=[1e-3] * 3, position=[-1e-3 - gap / 2, 0.0, 0.0],
-                                  velocity=[1.0, 0.0, 0.0]),
-                         particle(semi_axes=[1e-3] * 3, position=[1e-3 + gap / 2, 0.0, 0.0],
-                                  velocity=[-1.0, 0.0, 0.0])])
+    return case_text(
+        dt=dt,
+        steps=400,
+        output_every=1,
+        checkpoint_every=checkpoint_every,
+        particles=[
+            particle(
+                semi_axes=[1e-3] * 3, position=[-1e-3 - gap / 2, 0.0, 0.0], velocity=[1.0, 0.0, 0.0]
+            ),
+            particle(
+                semi_axes=[1e-3] * 3, position=[1e-3 + gap / 2, 0.0, 0.0], velocity=[-1.0, 0.0, 0.0]
+            ),
+        ],
+    )
 
 
 def test_blow_up_exits_3_names_step_and_particles_and_keeps_checkpoint(tmp_path):
@@ -47,9 +54,13 @@ def test_auto_dt_keeps_the_same_collision_stable(tmp_path):
 def test_too_deep_initial_overlap_is_bad_input_and_writes_nothing(tmp_path):
     """allow_initial_overlap accepts shallow overlaps only: a 40% overlap at step 0 is an
     input error (exit 2, no run folder), not a divergence."""
-    text = case_text(steps=5, particles=[
-        particle(semi_axes=[1e-3] * 3, position=[0.0, 0.0, 0.0]),
-        particle(semi_axes=[1e-3] * 3, position=[1.2e-3, 0.0, 0.0])])
+    text = case_text(
+        steps=5,
+        particles=[
+            particle(semi_axes=[1e-3] * 3, position=[0.0, 0.0, 0.0]),
+            particle(semi_axes=[1e-3] * 3, position=[1.2e-3, 0.0, 0.0]),
+        ],
+    )
     write(tmp_path / "case.toml", text + "\n[contact]\nallow_initial_overlap = true\n")
     result = run_edem(tmp_path, "run", "case.toml")
     assert result.returncode == 2, result.stderr

@@ -7,9 +7,18 @@ import signal
 import subprocess
 
 import h5py
-
-from cli_helpers import (assert_ok, checkpoint_step, describe, edem_command, exactly_equal,
-                         h5_datasets, run_many, tumbling_case, wait_for, write)
+from cli_helpers import (
+    assert_ok,
+    checkpoint_step,
+    describe,
+    edem_command,
+    exactly_equal,
+    h5_datasets,
+    run_many,
+    tumbling_case,
+    wait_for,
+    write,
+)
 
 LONG_STEPS = 100_000_000
 """Far more than can run during the test: the run is always stopped by the signal."""
@@ -22,15 +31,25 @@ def _log_has_checkpoint(log) -> bool:
 
 
 def test_ctrl_c_writes_checkpoint_and_resume_completes(tmp_path):
-    write(tmp_path / "case.toml", tumbling_case(steps=LONG_STEPS, output_every=500,
-                                                checkpoint_every=400))
+    write(
+        tmp_path / "case.toml",
+        tumbling_case(steps=LONG_STEPS, output_every=500, checkpoint_every=400),
+    )
     folder = tmp_path / "run"
-    process = subprocess.Popen(edem_command("run", "case.toml", "--out", "run"), cwd=tmp_path,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(
+        edem_command("run", "case.toml", "--out", "run"),
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         # The loop is running (with its signal handler) once a periodic checkpoint is logged.
-        wait_for(lambda: _log_has_checkpoint(folder / "log.txt") or process.poll() is not None,
-                 timeout=60, what="the first periodic checkpoint")
+        wait_for(
+            lambda: _log_has_checkpoint(folder / "log.txt") or process.poll() is not None,
+            timeout=60,
+            what="the first periodic checkpoint",
+        )
         assert process.poll() is None, "the run ended on its own"
         process.send_signal(signal.SIGINT)
         stdout, stderr = process.communicate(timeout=60)
@@ -49,11 +68,15 @@ def test_ctrl_c_writes_checkpoint_and_resume_completes(tmp_path):
     assert steps[0] == 0 and steps[-1] <= stopped
 
     target = stopped + EXTRA
-    resumed, straight = run_many([
-        (tmp_path, ["run", "case.toml", "--out", "run", "--resume", "--set",
-                    f"time.steps={target}"]),
-        (tmp_path, ["run", "case.toml", "--out", "straight", "--set", f"time.steps={target}"]),
-    ])
+    resumed, straight = run_many(
+        [
+            (
+                tmp_path,
+                ["run", "case.toml", "--out", "run", "--resume", "--set", f"time.steps={target}"],
+            ),
+            (tmp_path, ["run", "case.toml", "--out", "straight", "--set", f"time.steps={target}"]),
+        ]
+    )
     assert_ok(resumed)
     assert_ok(straight)
     assert checkpoint_step(folder / "checkpoint.h5") == target

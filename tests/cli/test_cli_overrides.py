@@ -8,12 +8,18 @@ import tomllib
 import h5py
 import numpy as np
 import pytest
-
 from cli_helpers import assert_ok, case_text, particle, run_many, write
 
-BASE = case_text(name="base", dt=1e-5, steps=20, output_every=3, particles=[
-    particle(position=[0.0, 0.0, 0.0], velocity=[0.1, 0.0, 0.0]),
-    particle(position=[0.01, 0.0, 0.0], charge=3e-14)])
+BASE = case_text(
+    name="base",
+    dt=1e-5,
+    steps=20,
+    output_every=3,
+    particles=[
+        particle(position=[0.0, 0.0, 0.0], velocity=[0.1, 0.0, 0.0]),
+        particle(position=[0.01, 0.0, 0.0], charge=3e-14),
+    ],
+)
 
 OVERRIDES = {
     "steps": ["--set", "time.steps=3", "--set", "time.steps=7"],
@@ -30,8 +36,9 @@ def runs(tmp_path_factory):
     for name in OVERRIDES:
         roots[name] = tmp_path_factory.mktemp(name)
         write(roots[name] / "case.toml", BASE)
-    results = run_many([(roots[name], ["run", "case.toml", *args])
-                        for name, args in OVERRIDES.items()])
+    results = run_many(
+        [(roots[name], ["run", "case.toml", *args]) for name, args in OVERRIDES.items()]
+    )
     for result in results:
         assert_ok(result)
     return roots

@@ -9,9 +9,15 @@ from __future__ import annotations
 
 import h5py
 import pytest
-
-from cli_helpers import (Scenario, assert_bad_input, assert_ok, assert_unchanged,
-                         run_scenarios, snapshot, write)
+from cli_helpers import (
+    Scenario,
+    assert_bad_input,
+    assert_ok,
+    assert_unchanged,
+    run_scenarios,
+    snapshot,
+    write,
+)
 
 RUN = "runs/contract"
 
@@ -23,10 +29,12 @@ def _add_user_data(work):
 SCENARIOS = {
     "second-run": Scenario(("run", "case.toml", "--set", "time.steps=5")),
     "overwrite": Scenario(("run", "case.toml", "--overwrite", "--set", "time.steps=5")),
-    "resume-and-overwrite": Scenario(("run", "case.toml", "--resume", "--overwrite",
-                                      "--set", "time.steps=20")),
-    "overwrite-user-folder": Scenario(("run", "case.toml", "--out", "data", "--overwrite"),
-                                      prepare=_add_user_data),
+    "resume-and-overwrite": Scenario(
+        ("run", "case.toml", "--resume", "--overwrite", "--set", "time.steps=20")
+    ),
+    "overwrite-user-folder": Scenario(
+        ("run", "case.toml", "--out", "data", "--overwrite"), prepare=_add_user_data
+    ),
 }
 
 
@@ -63,6 +71,7 @@ def test_resume_and_overwrite_exclude_each_other(outcomes):
 
 def test_overwrite_refuses_a_folder_that_is_not_a_run(outcomes):
     outcome = outcomes["overwrite-user-folder"]
-    assert (outcome.work / "data" / "precious.txt").is_file(), \
+    assert (outcome.work / "data" / "precious.txt").is_file(), (
         "a file that edem did not write was deleted"
+    )
     assert_bad_input(outcome.result, "data")

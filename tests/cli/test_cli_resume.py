@@ -10,10 +10,22 @@ from __future__ import annotations
 import h5py
 import numpy as np
 import pytest
-
-from cli_helpers import (Scenario, assert_bad_input, assert_ok, assert_unchanged,
-                         checkpoint_step, colliding_case, exactly_equal, h5_datasets, run_edem,
-                         run_many, run_scenarios, snapshot, tumbling_case, write)
+from cli_helpers import (
+    Scenario,
+    assert_bad_input,
+    assert_ok,
+    assert_unchanged,
+    checkpoint_step,
+    colliding_case,
+    exactly_equal,
+    h5_datasets,
+    run_edem,
+    run_many,
+    run_scenarios,
+    snapshot,
+    tumbling_case,
+    write,
+)
 
 
 def assert_runs_identical(straight, resumed) -> None:
@@ -25,9 +37,13 @@ def assert_runs_identical(straight, resumed) -> None:
         assert sorted(a) == sorted(b), group
         for name in a:
             assert exactly_equal(a[name], b[name]), (
-                f"{name} differs: max |diff| {np.max(np.abs(a[name] - b[name]))}")
-    energies = [name for name in h5_datasets(straight / "trajectory.h5", "frames")
-                if name.startswith("frames/energy/")]
+                f"{name} differs: max |diff| {np.max(np.abs(a[name] - b[name]))}"
+            )
+    energies = [
+        name
+        for name in h5_datasets(straight / "trajectory.h5", "frames")
+        if name.startswith("frames/energy/")
+    ]
     assert len(energies) >= 4
     a = h5_datasets(straight / "checkpoint.h5")
     b = h5_datasets(resumed / "checkpoint.h5")
@@ -35,32 +51,53 @@ def assert_runs_identical(straight, resumed) -> None:
     assert any(name.startswith("state/") for name in a)
     for name in a:
         assert exactly_equal(a[name], b[name]), f"checkpoint {name} differs"
-    with h5py.File(straight / "checkpoint.h5", "r") as fa, \
-            h5py.File(resumed / "checkpoint.h5", "r") as fb:
+    with (
+        h5py.File(straight / "checkpoint.h5", "r") as fa,
+        h5py.File(resumed / "checkpoint.h5", "r") as fb,
+    ):
         assert int(fa.attrs["step"]) == int(fb.attrs["step"])
         assert fa.attrs["dt"] == fb.attrs["dt"]
 
 
-@pytest.mark.parametrize("make_case, n, output_every, checkpoint_every", [
-    pytest.param(tumbling_case, 300, 23, 110, id="free-rotation-cadences-not-dividing-N"),
-    pytest.param(tumbling_case, 300, 50, 100, id="free-rotation-cadences-dividing-N"),
-    pytest.param(colliding_case, 275, 23, 110, id="resume-in-mid-contact"),
-])
-def test_resume_is_bitwise_identical_to_a_straight_run(tmp_path, make_case, n, output_every,
-                                                       checkpoint_every):
-    write(tmp_path / "case.toml", make_case(steps=2 * n, output_every=output_every,
-                                            checkpoint_every=checkpoint_every))
-    for result in run_many([
+@pytest.mark.parametrize(
+    "make_case, n, output_every, checkpoint_every",
+    [
+        pytest.param(tumbling_case, 300, 23, 110, id="free-rotation-cadences-not-dividing-N"),
+        pytest.param(tumbling_case, 300, 50, 100, id="free-rotation-cadences-dividing-N"),
+        pytest.param(colliding_case, 275, 23, 110, id="resume-in-mid-contact"),
+    ],
+)
+def test_resume_is_bitwise_identical_to_a_straight_run(
+    tmp_path, make_case, n, output_every, checkpoint_every
+):
+    write(
+        tmp_path / "case.toml",
+        make_case(steps=2 * n, output_every=output_every, checkpoint_every=checkpoint_every),
+    )
+    for result in run_many(
+        [
             (tmp_path, ["run", "case.toml", "--out", "straight"]),
-            (tmp_path, ["run", "case.toml", "--out", "resumed", "--set", f"time.steps={n}"])]):
+            (tmp_path, ["run", "case.toml", "--out", "resumed", "--set", f"time.steps={n}"]),
+        ]
+    ):
         assert_ok(result)
     assert checkpoint_step(tmp_path / "resumed" / "checkpoint.h5") == n
     if make_case is colliding_case:
         with h5py.File(tmp_path / "resumed" / "trajectory.h5", "r") as file:
             assert file["frames/step"][-1] == n
             assert np.any(file["frames/force_contact"][-1] != 0), "not in contact at step N"
-    assert_ok(run_edem(tmp_path, "run", "case.toml", "--out", "resumed", "--resume",
-                       "--set", f"time.steps={2 * n}"))
+    assert_ok(
+        run_edem(
+            tmp_path,
+            "run",
+            "case.toml",
+            "--out",
+            "resumed",
+            "--resume",
+            "--set",
+            f"time.steps={2 * n}",
+        )
+    )
     with h5py.File(tmp_path / "resumed" / "trajectory.h5", "r") as file:
         steps = file["frames/step"][()]
     expected = sorted(set(range(0, 2 * n + 1, output_every)) | {2 * n})
@@ -87,16 +124,18 @@ def _damage_checkpoint(work):
 
 
 REFUSALS = {
-    "changed-physics": Scenario((*RESUME, "--set", "time.steps=40",
-                                 "--set", "field.gravity=[0, 0, -1]")),
-    "no-checkpoint": Scenario((*RESUME, "--set", "time.steps=40"),
-                              prepare=_delete("checkpoint.h5")),
+    "changed-physics": Scenario(
+        (*RESUME, "--set", "time.steps=40", "--set", "field.gravity=[0, 0, -1]")
+    ),
+    "no-checkpoint": Scenario(
+        (*RESUME, "--set", "time.steps=40"), prepare=_delete("checkpoint.h5")
+    ),
     "fewer-steps": Scenario((*RESUME, "--set", "time.steps=5")),
     "already-finished": Scenario(RESUME),
-    "damaged-checkpoint": Scenario((*RESUME, "--set", "time.steps=40"),
-                                   prepare=_damage_checkpoint),
-    "no-trajectory": Scenario((*RESUME, "--set", "time.steps=40"),
-                              prepare=_delete("trajectory.h5")),
+    "damaged-checkpoint": Scenario((*RESUME, "--set", "time.steps=40"), prepare=_damage_checkpoint),
+    "no-trajectory": Scenario(
+        (*RESUME, "--set", "time.steps=40"), prepare=_delete("trajectory.h5")
+    ),
 }
 
 

@@ -8,13 +8,26 @@ import tomllib
 
 import h5py
 import numpy as np
-
-from cli_helpers import (CONTRACT_DT, CONTRACT_OUTPUT_EVERY, CONTRACT_PARTICLES, CONTRACT_STEPS,
-                         assert_ok, ellipsoid_mass, h5_attrs)
+from cli_helpers import (
+    CONTRACT_DT,
+    CONTRACT_OUTPUT_EVERY,
+    CONTRACT_PARTICLES,
+    CONTRACT_STEPS,
+    assert_ok,
+    ellipsoid_mass,
+    h5_attrs,
+)
 
 N = len(CONTRACT_PARTICLES)
-VECTOR_FRAMES = ("position", "velocity", "angular_velocity", "force_contact", "force_electric",
-                 "torque_contact", "torque_electric")
+VECTOR_FRAMES = (
+    "position",
+    "velocity",
+    "angular_velocity",
+    "force_contact",
+    "force_electric",
+    "torque_contact",
+    "torque_electric",
+)
 ENERGIES = ("kinetic_translational", "kinetic_rotational", "elastic", "electrostatic")
 
 
@@ -34,26 +47,36 @@ def test_root_attributes(contract_runs):
 
 def test_particle_datasets(contract_runs):
     with h5py.File(contract_runs.run / "trajectory.h5", "r") as file:
-        particles = {name: file[f"particles/{name}"] for name in
-                     ("semi_axes", "mass", "inertia", "charge", "permittivity")}
-        shapes = {"semi_axes": (N, 3), "mass": (N,), "inertia": (N, 3), "charge": (N,),
-                  "permittivity": (N,)}
+        particles = {
+            name: file[f"particles/{name}"]
+            for name in ("semi_axes", "mass", "inertia", "charge", "permittivity")
+        }
+        shapes = {
+            "semi_axes": (N, 3),
+            "mass": (N,),
+            "inertia": (N, 3),
+            "charge": (N,),
+            "permittivity": (N,),
+        }
         for name, dataset in particles.items():
             assert dataset.shape == shapes[name], name
             assert dataset.dtype == np.float64, name
         values = {name: dataset[()] for name, dataset in particles.items()}
     semi_axes = np.array([keys["semi_axes"] for _, _, _, keys in CONTRACT_PARTICLES])
     np.testing.assert_array_equal(values["semi_axes"], semi_axes)
-    mass = np.array([ellipsoid_mass(keys["semi_axes"], density)
-                     for _, density, _, keys in CONTRACT_PARTICLES])
+    mass = np.array(
+        [ellipsoid_mass(keys["semi_axes"], density) for _, density, _, keys in CONTRACT_PARTICLES]
+    )
     np.testing.assert_allclose(values["mass"], mass, rtol=1e-14)
     a2, b2, c2 = (semi_axes**2).T
     inertia = mass[:, None] / 5.0 * np.column_stack((b2 + c2, c2 + a2, a2 + b2))
     np.testing.assert_allclose(values["inertia"], inertia, rtol=1e-14)
-    np.testing.assert_array_equal(values["charge"], [keys.get("charge", 0.0)
-                                                     for _, _, _, keys in CONTRACT_PARTICLES])
-    np.testing.assert_array_equal(values["permittivity"],
-                                  [eps for _, _, eps, _ in CONTRACT_PARTICLES])
+    np.testing.assert_array_equal(
+        values["charge"], [keys.get("charge", 0.0) for _, _, _, keys in CONTRACT_PARTICLES]
+    )
+    np.testing.assert_array_equal(
+        values["permittivity"], [eps for _, _, eps, _ in CONTRACT_PARTICLES]
+    )
 
 
 def test_frame_datasets_shapes_and_dtypes(contract_runs):
@@ -89,19 +112,22 @@ def test_frames_at_step_zero_every_output_and_last(contract_runs):
 
 def test_frame_zero_is_the_initial_state(contract_runs):
     with h5py.File(contract_runs.run / "trajectory.h5", "r") as file:
-        frame = {name: file[f"frames/{name}"][0] for name in
-                 ("position", "velocity", "angular_velocity", "quaternion")}
+        frame = {
+            name: file[f"frames/{name}"][0]
+            for name in ("position", "velocity", "angular_velocity", "quaternion")
+        }
         quaternions = file["frames/quaternion"][()]
     given = [keys for _, _, _, keys in CONTRACT_PARTICLES]
     np.testing.assert_array_equal(frame["position"], [k["position"] for k in given])
-    np.testing.assert_array_equal(frame["velocity"],
-                                  [k.get("velocity", [0.0, 0.0, 0.0]) for k in given])
+    np.testing.assert_array_equal(
+        frame["velocity"], [k.get("velocity", [0.0, 0.0, 0.0]) for k in given]
+    )
     # angular_velocity is in the inertial frame, as given in the case
-    np.testing.assert_allclose(frame["angular_velocity"],
-                               [k["angular_velocity"] for k in given], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        frame["angular_velocity"], [k["angular_velocity"] for k in given], rtol=1e-12, atol=1e-12
+    )
     np.testing.assert_array_equal(frame["quaternion"][0], [0.0, 0.0, 0.0, 1.0])
-    np.testing.assert_allclose(frame["quaternion"][2], [0.0, 0.0, 2**-0.5, 2**-0.5],
-                               rtol=1e-15)
+    np.testing.assert_allclose(frame["quaternion"][2], [0.0, 0.0, 2**-0.5, 2**-0.5], rtol=1e-15)
     np.testing.assert_allclose(np.linalg.norm(quaternions, axis=2), 1.0, rtol=1e-12)
 
 

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
-
 from cli_helpers import assert_bad_input, assert_ok, describe, run_edem
 
 VALIDATE_TIMEOUT = 600
@@ -24,8 +23,7 @@ ROW_KEYS = {
     "a2": {"a", "patches", "computed", "reference", "rel_error"},
     "b": {"case", "chi", "max_overlap_deviation", "max_velocity_deviation", "steps_ratio"},
 }
-FIGURES = {"a1": ["a1_energy"], "a2": ["a2_torque"], "b": ["b_fig3_unmodified",
-                                                          "b_fig4_modified"]}
+FIGURES = {"a1": ["a1_energy"], "a2": ["a2_torque"], "b": ["b_fig3_unmodified", "b_fig4_modified"]}
 
 
 @dataclass
@@ -42,10 +40,12 @@ def runs(tmp_path_factory) -> Runs:
     root = tmp_path_factory.mktemp("validate")
     (root / "default").mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
-        quick = pool.submit(run_edem, root, "validate", "--quick", "--out", "out",
-                            timeout=VALIDATE_TIMEOUT)
-        only_b = pool.submit(run_edem, root / "default", "validate", "--quick", "b",
-                             timeout=VALIDATE_TIMEOUT)
+        quick = pool.submit(
+            run_edem, root, "validate", "--quick", "--out", "out", timeout=VALIDATE_TIMEOUT
+        )
+        only_b = pool.submit(
+            run_edem, root / "default", "validate", "--quick", "b", timeout=VALIDATE_TIMEOUT
+        )
         return Runs(root, quick.result(), only_b.result())
 
 
@@ -120,8 +120,7 @@ def test_a_failing_benchmark_exits_1(tmp_path, monkeypatch):
     from edem_cli.benchmarks.common import Result
 
     def fake(name, out, quick):
-        return Result(name, name, name != "a2", 0.01, 0.5 if name == "a2" else 0.001,
-                      [], "fake")
+        return Result(name, name, name != "a2", 0.01, 0.5 if name == "a2" else 0.001, [], "fake")
 
     monkeypatch.setattr(report, "run_one", fake)
     result = CliRunner().invoke(cli.app, ["validate", "--out", str(tmp_path / "o")])

@@ -82,8 +82,9 @@ def separated_ellipsoids(count: int, seed: int, gap: float = 0.3 * MM):
     while len(centres) < count:
         p = rng.uniform(-3.5, 3.5, 3) * MM
         k = len(centres)
-        if all(np.linalg.norm(p - c) > semi[k, 0] + semi[i, 0] + gap
-               for i, c in enumerate(centres)):
+        if all(
+            np.linalg.norm(p - c) > semi[k, 0] + semi[i, 0] + gap for i, c in enumerate(centres)
+        ):
             centres.append(p)
     return semi, np.array(centres)
 
@@ -130,8 +131,14 @@ def solve(semi_axes, charge, permittivity, medium, field, position, quaternion=N
     n = semi_axes.shape[0]
     position = np.atleast_2d(np.asarray(position, float))
     quaternion = np.tile(IDENTITY, (n, 1)) if quaternion is None else np.atleast_2d(quaternion)
-    solver = InducedCharge(semi_axes, np.asarray(charge, float), np.asarray(permittivity, float),
-                           medium, np.asarray(field, float), **kw)
+    solver = InducedCharge(
+        semi_axes,
+        np.asarray(charge, float),
+        np.asarray(permittivity, float),
+        medium,
+        np.asarray(field, float),
+        **kw,
+    )
     return solver, solver.solve(position, np.asarray(quaternion, float))
 
 
@@ -143,8 +150,17 @@ def bound_density(sol) -> np.ndarray:
 # --------------------------------------------------------------------------- dense BEM
 
 
-def dense_reference(sol, semi_axes, centres, quaternions, kt_bodies, medium, field,
-                    point_position=np.zeros((0, 3)), point_charge=np.zeros(0)):
+def dense_reference(
+    sol,
+    semi_axes,
+    centres,
+    quaternions,
+    kt_bodies,
+    medium,
+    field,
+    point_position=np.zeros((0, 3)),
+    point_charge=np.zeros(0),
+):
     """Solve PHYSICS.md section 5 (medium-scaled form) from scratch on edem's patch set and
     return (sigma (M,), forces (B, 3), torques (B, 3)) on the meshed bodies.
 
@@ -198,11 +214,18 @@ def dense_reference(sol, semi_axes, centres, quaternions, kt_bodies, medium, fie
 def run_edem(cwd: Path, *args: str, cache: Path, timeout: float = 300):
     """`python -m edem_cli ARGS` in cwd, with the mesh cache in `cache`."""
     env = dict(os.environ, EDEM_CACHE_DIR=str(cache))
-    return subprocess.run([sys.executable, "-m", "edem_cli", *args], cwd=cwd, env=env,
-                          capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(
+        [sys.executable, "-m", "edem_cli", *args],
+        cwd=cwd,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+    )
 
 
 def check_ok(result) -> None:
     assert result.returncode == 0 and "Traceback" not in result.stderr, (
         f"exit {result.returncode}\n--- stdout ---\n{result.stdout}\n--- stderr ---\n"
-        f"{result.stderr}")
+        f"{result.stderr}"
+    )

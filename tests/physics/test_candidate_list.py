@@ -9,8 +9,8 @@ import math
 
 import numpy as np
 import pytest
-
 from contact_helpers import make_case
+
 from edem_cli.build import build, random_rotations
 from edem_cli.config import validate_case
 from edem_cli.kernels.candidates import motion_squared, within_skin_along_centre_line
@@ -40,8 +40,9 @@ def _crowd(seed: int, count: int = 80):
             continue
         centres.append(x)
         radii.append(max(shape))
-        particles.append({"semi_axes": shape, "position": x.tolist(),
-                          "orientation": quats[k].tolist()})
+        particles.append(
+            {"semi_axes": shape, "position": x.tolist(), "orientation": quats[k].tolist()}
+        )
     state, sim = build(validate_case(make_case(particles, allow_initial_overlap=True), "test"))
     stepper = Stepper(state, sim)
     # The list alone: these overlaps are too deep for the force law, which is not under test.
@@ -54,8 +55,16 @@ def _overlapping(state) -> set[tuple[int, int]]:
     found = set()
     for i in range(state.count):
         for j in range(i + 1, state.count):
-            if contact_function(state.semi_axes[i], state.quaternion[i], state.semi_axes[j],
-                                state.quaternion[j], state.position[j] - state.position[i]) < 1:
+            if (
+                contact_function(
+                    state.semi_axes[i],
+                    state.quaternion[i],
+                    state.semi_axes[j],
+                    state.quaternion[j],
+                    state.position[j] - state.position[i],
+                )
+                < 1
+            ):
                 found.add((i, j))
     return found
 
@@ -72,32 +81,57 @@ def test_dropped_pairs_are_at_least_a_skin_apart(seed):
     """Moving one body of a dropped pair by 0.999 skin towards the other, along the centre
     line or any of 20 random directions, never makes them overlap: they are a skin apart."""
     stepper = _crowd(seed)
-    state, sim = stepper.state, stepper.sim
+    state = stepper.state
     skin = SKIN_FRACTION * state.semi_axes.max()
     bounding = state.semi_axes.max(axis=1)
     i, j = np.triu_indices(state.count, 1)
     d = state.position[j] - state.position[i]
     near = np.linalg.norm(d, axis=1) < bounding[i] + bounding[j] + skin
     pairs = np.stack((i[near], j[near]), axis=1).astype(np.int64)
-    keep = within_skin_along_centre_line(pairs, state.position, state.quaternion,
-                                         state.semi_axes, bounding == state.semi_axes.min(axis=1),
-                                         skin, np.ones(3), np.zeros(3, bool))
+    keep = within_skin_along_centre_line(
+        pairs,
+        state.position,
+        state.quaternion,
+        state.semi_axes,
+        bounding == state.semi_axes.min(axis=1),
+        skin,
+        np.ones(3),
+        np.zeros(3, bool),
+    )
     dropped = pairs[~keep]
     assert len(dropped) > 20 and keep.sum() > 20
     # The same pairs with every other body moved by a period of a periodic x axis.
     box = np.array([0.1, 1.0, 1.0])
     images = state.position + np.outer(np.arange(state.count) % 2, box * [1, 0, 0])
-    assert np.array_equal(keep, within_skin_along_centre_line(
-        pairs, images, state.quaternion, state.semi_axes, bounding == state.semi_axes.min(axis=1),
-        skin, box, np.array([True, False, False])))
+    assert np.array_equal(
+        keep,
+        within_skin_along_centre_line(
+            pairs,
+            images,
+            state.quaternion,
+            state.semi_axes,
+            bounding == state.semi_axes.min(axis=1),
+            skin,
+            box,
+            np.array([True, False, False]),
+        ),
+    )
     rng = np.random.default_rng(seed)
     for a, b in dropped:
         r = state.position[b] - state.position[a]
         directions = np.vstack((r / np.linalg.norm(r), rng.normal(size=(20, 3))))
         for u in directions / np.linalg.norm(directions, axis=1)[:, None]:
             shifted = r - 0.999 * skin * u * np.sign(u @ r)
-            assert contact_function(state.semi_axes[a], state.quaternion[a], state.semi_axes[b],
-                                    state.quaternion[b], shifted) >= 1.0
+            assert (
+                contact_function(
+                    state.semi_axes[a],
+                    state.quaternion[a],
+                    state.semi_axes[b],
+                    state.quaternion[b],
+                    shifted,
+                )
+                >= 1.0
+            )
 
 
 def test_rotation_chord_is_the_largest_surface_displacement():
@@ -143,7 +177,8 @@ def test_detect_keeps_the_list_for_moves_within_the_bound():
     for n in range(state.count):
         share = rng.uniform(0.0, 1.0) if reach[n] > 0 else 1.0
         direction = -state.position[n] / np.linalg.norm(state.position[n]) + 0.3 * rng.normal(
-            size=3)
+            size=3
+        )
         state.position[n] += budget * share * direction / np.linalg.norm(direction)
         if reach[n] > 0:
             angle = 2 * math.asin(budget * (1 - share) / reach[n])
@@ -187,13 +222,22 @@ def test_no_pair_outside_the_list_can_touch_within_the_bound(seed):
                     angle = 2 * math.asin(budget * (1 - share) / reach[n]) if reach[n] else 0.0
                     q.append(_turn(state.quaternion[n], axis / np.linalg.norm(axis), angle))
                 moved = d - budget * (shares[0] + shares[1]) * e
-                if contact_function(state.semi_axes[i], q[0], state.semi_axes[j], q[1],
-                                    moved) < 1.0:
+                if (
+                    contact_function(state.semi_axes[i], q[0], state.semi_axes[j], q[1], moved)
+                    < 1.0
+                ):
                     assert (i, j) in listed
                     closed += 1
                     gap = within_skin_along_centre_line(
-                        np.array([[i, j]]), state.position, state.quaternion, state.semi_axes,
-                        reach == 0, 0.0, np.ones(3), np.zeros(3, bool))
+                        np.array([[i, j]]),
+                        state.position,
+                        state.quaternion,
+                        state.semi_axes,
+                        reach == 0,
+                        0.0,
+                        np.ones(3),
+                        np.zeros(3, bool),
+                    )
                     closed_from_a_gap += not gap[0]
     assert closed > 20 and closed_from_a_gap > 0
 
@@ -225,4 +269,5 @@ def test_checkpoint_without_reference_orientations_rebuilds():
     detect(stepper.state, stepper.sim, contacts, None)
     assert contacts.rebuilds == built + 1
     assert set(map(tuple, contacts.pairs.tolist())) == set(
-        map(tuple, stepper.contacts.pairs.tolist()))
+        map(tuple, stepper.contacts.pairs.tolist())
+    )

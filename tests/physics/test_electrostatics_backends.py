@@ -12,9 +12,16 @@ by 0.12-0.16. With the fix fmm agrees with direct to ~4e-12; these tests fail wi
 
 import numpy as np
 import pytest
+from electrostatics_helpers import (
+    EPS0,
+    MM,
+    dense_reference,
+    random_quaternions,
+    report,
+    separated_ellipsoids,
+    solve,
+)
 
-from electrostatics_helpers import (EPS0, MM, dense_reference, random_quaternions, report,
-                                    separated_ellipsoids, solve)
 from edem_cli.bem.backends import DirectBackend, FmmBackend
 
 KM = 1.5
@@ -37,9 +44,20 @@ def multi_body_case():
 @pytest.fixture(scope="module")
 def all_backends():
     semi, charge, perm, centres, quats = multi_body_case()
-    return {backend: solve(semi, charge, perm, KM, FIELD, centres, quats, backend=backend,
-                           patches_per_unit_sphere=150)[1]
-            for backend in ("direct", "fmm", "proxy")}
+    return {
+        backend: solve(
+            semi,
+            charge,
+            perm,
+            KM,
+            FIELD,
+            centres,
+            quats,
+            backend=backend,
+            patches_per_unit_sphere=150,
+        )[1]
+        for backend in ("direct", "fmm", "proxy")
+    }
 
 
 def _pairwise(position, charge, body):
@@ -66,13 +84,19 @@ def test_backend_sums_match_pairwise_sums(backend):
     field_error = np.abs(got_field - field).max() / np.abs(field).max()
     potential_error = np.abs(got_potential - potential).max() / np.abs(potential).max()
     targets = rng.normal(size=(50, 3)) + 5.0
-    far = np.einsum("tjk,tj->tk", targets[:, None] - position[None],
-                    charge / (4 * np.pi * np.linalg.norm(targets[:, None] - position[None],
-                                                          axis=2) ** 3))
-    target_error = np.abs(impl.field_at(targets, position, charge) - far).max() / np.abs(
-        far).max()
-    report(f"{backend} sums", [f"field {field_error:.1e}, potential {potential_error:.1e}, "
-                               f"field at targets {target_error:.1e}"])
+    far = np.einsum(
+        "tjk,tj->tk",
+        targets[:, None] - position[None],
+        charge / (4 * np.pi * np.linalg.norm(targets[:, None] - position[None], axis=2) ** 3),
+    )
+    target_error = np.abs(impl.field_at(targets, position, charge) - far).max() / np.abs(far).max()
+    report(
+        f"{backend} sums",
+        [
+            f"field {field_error:.1e}, potential {potential_error:.1e}, "
+            f"field at targets {target_error:.1e}"
+        ],
+    )
     assert field_error < 1e-8 and potential_error < 1e-8 and target_error < 1e-8
 
 
@@ -85,20 +109,39 @@ def test_direct_solution_matches_a_dense_solve():
     quats = np.vstack([random_quaternions(2, 3), [0.0, 0.0, 0.0, 1.0]])
     charge = np.array([1e-12, -0.5e-12, 0.3e-12])
     perm = np.array([3.0, 5.0, KM])
-    _, sol = solve(semi, charge, perm, KM, FIELD, centres, quats, backend="direct",
-                   patches_per_unit_sphere=150, refine=False, tolerance=1e-9)
-    sigma, force, torque = dense_reference(sol, semi[:2], centres[:2], quats[:2],
-                                           perm[:2] / KM, KM, FIELD, centres[2:], charge[2:])
-    errors = (np.abs(sol.sigma - sigma).max() / np.abs(sigma).max(),
-              np.abs(sol.force[:2] - force).max() / np.abs(force).max(),
-              np.abs(sol.torque[:2] - torque).max() / np.abs(torque).max())
-    report(f"direct vs dense LU, {sol.patches.count} patches",
-           ["sigma {:.1e}, force {:.1e}, torque {:.1e}".format(*errors)])
+    _, sol = solve(
+        semi,
+        charge,
+        perm,
+        KM,
+        FIELD,
+        centres,
+        quats,
+        backend="direct",
+        patches_per_unit_sphere=150,
+        refine=False,
+        tolerance=1e-9,
+    )
+    sigma, force, torque = dense_reference(
+        sol, semi[:2], centres[:2], quats[:2], perm[:2] / KM, KM, FIELD, centres[2:], charge[2:]
+    )
+    errors = (
+        np.abs(sol.sigma - sigma).max() / np.abs(sigma).max(),
+        np.abs(sol.force[:2] - force).max() / np.abs(force).max(),
+        np.abs(sol.torque[:2] - torque).max() / np.abs(torque).max(),
+    )
+    report(
+        f"direct vs dense LU, {sol.patches.count} patches",
+        ["sigma {:.1e}, force {:.1e}, torque {:.1e}".format(*errors)],
+    )
     assert max(errors) < 1e-6
     # the point charge feels what the dense solution's charges and the field exert on it
     d = centres[2] - sol.patches.position
-    e = (sigma * sol.patches.area)[:, None] * d / (
-        4 * np.pi * EPS0 * KM * np.linalg.norm(d, axis=1)[:, None] ** 3)
+    e = (
+        (sigma * sol.patches.area)[:, None]
+        * d
+        / (4 * np.pi * EPS0 * KM * np.linalg.norm(d, axis=1)[:, None] ** 3)
+    )
     expected = charge[2] * (e.sum(axis=0) + FIELD)
     assert np.abs(sol.force[2] - expected).max() < 1e-6 * np.abs(expected).max()
 
@@ -114,7 +157,9 @@ def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
         "energy": abs(direct.energy - other.energy) / abs(direct.energy),
         "sigma": np.abs(direct.sigma - other.sigma).max() / np.abs(direct.sigma).max(),
     }
-    report(f"direct vs {backend}, {direct.patches.count} patches",
-           [f"{k}: {v:.2e}" for k, v in errors.items()])
+    report(
+        f"direct vs {backend}, {direct.patches.count} patches",
+        [f"{k}: {v:.2e}" for k, v in errors.items()],
+    )
     for name, error in errors.items():
         assert error < 1e-5, f"{name} differs by {error:.2e}"

@@ -16,8 +16,8 @@ sideways force < 6e-4 F; action-reaction |F_sphere + F_charge| / |F_charge| < 1e
 
 import numpy as np
 import pytest
-
 from electrostatics_helpers import MM, POINT_RADIUS, random_quaternions, report, solve
+
 from edem_cli.benchmarks import references as ref
 
 R = 1.0 * MM
@@ -26,7 +26,7 @@ CENTRE = np.array([0.2, -0.3, 0.1]) * MM
 DIRECTION = np.array([1.0, 0.3, -0.5]) / np.linalg.norm([1.0, 0.3, -0.5])
 DISTANCES = (0.1, 0.2, 0.5, 1.0, 2.0)  # d/R
 ENERGY_TOLERANCE = {0.1: 0.03}  # else 0.01
-FORCE_TOLERANCE = {0.1: 0.03}   # else 0.02
+FORCE_TOLERANCE = {0.1: 0.03}  # else 0.02
 MEDIA = {  # name: (kappa_m, kappa_p)
     "km=1,kt=2.5": (1.0, 2.5),
     "km=2,kt=2.5": (2.0, 5.0),
@@ -38,8 +38,16 @@ def solve_a1(d_over_r, km, kp, **kw):
     """Sphere at CENTRE (turned), point charge at distance d from its surface along DIRECTION."""
     position = np.array([CENTRE, CENTRE + (R + d_over_r * R) * DIRECTION])
     quaternion = np.vstack([random_quaternions(1, 11), [0.0, 0.0, 0.0, 1.0]])
-    return solve([[R] * 3, [POINT_RADIUS] * 3], [0.0, Q], [kp, km], km, np.zeros(3),
-                 position, quaternion, **kw)[1]
+    return solve(
+        [[R] * 3, [POINT_RADIUS] * 3],
+        [0.0, Q],
+        [kp, km],
+        km,
+        np.zeros(3),
+        position,
+        quaternion,
+        **kw,
+    )[1]
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +69,10 @@ def test_energy_and_force_match_the_series(a1, medium):
         radial = sol.force[1] @ DIRECTION
         df = radial / f - 1
         sideways = np.linalg.norm(sol.force[1] - radial * DIRECTION) / abs(f)
-        rows.append(f"d/R = {x:3}: {sol.patches.count:5d} patches  dU/U = {du:+.2e}  "
-                    f"dF/F = {df:+.2e}  sideways/F = {sideways:.1e}")
+        rows.append(
+            f"d/R = {x:3}: {sol.patches.count:5d} patches  dU/U = {du:+.2e}  "
+            f"dF/F = {df:+.2e}  sideways/F = {sideways:.1e}"
+        )
         if abs(du) > ENERGY_TOLERANCE.get(x, 0.01):
             failures.append(f"energy at d/R = {x}: {du:+.3e}")
         if abs(df) > FORCE_TOLERANCE.get(x, 0.02):
@@ -92,7 +102,9 @@ def test_energy_error_falls_with_the_mesh_far_from_the_sphere():
     without. Not monotone in general, so not asserted.)"""
     km, kp = MEDIA["km=1,kt=2.5"]
     u = ref.point_charge_sphere_energy(Q, 2 * R, R, kp, km)
-    errors = [abs(solve_a1(2.0, km, kp, patches_per_unit_sphere=n).energy / u - 1)
-              for n in (300, 956, 2500)]
+    errors = [
+        abs(solve_a1(2.0, km, kp, patches_per_unit_sphere=n).energy / u - 1)
+        for n in (300, 956, 2500)
+    ]
     report("A.1 d/R = 2, mesh refinement", [f"{e:.3e}" for e in errors])
     assert errors[0] > errors[1] > errors[2]

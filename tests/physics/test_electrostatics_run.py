@@ -17,7 +17,6 @@ from concurrent.futures import ThreadPoolExecutor
 import h5py
 import numpy as np
 import pytest
-
 from electrostatics_helpers import check_ok, ellipsoid_surface_area, run_edem
 
 UPDATE_EVERY = 3
@@ -69,9 +68,13 @@ charge = {CHARGE[1]}
 def datasets(path, group="/"):
     found = {}
     with h5py.File(path, "r") as file:
-        file[group].visititems(lambda name, obj: found.__setitem__(f"{group}/{name}".strip("/"),
-                                                                   obj[()])
-                               if isinstance(obj, h5py.Dataset) else None)
+        file[group].visititems(
+            lambda name, obj: (
+                found.__setitem__(f"{group}/{name}".strip("/"), obj[()])
+                if isinstance(obj, h5py.Dataset)
+                else None
+            )
+        )
     return found
 
 
@@ -93,18 +96,42 @@ def runs(tmp_path_factory):
         works[name].mkdir()
         (works[name] / "case.toml").write_text(CASE, encoding="utf-8")
     with ThreadPoolExecutor(max_workers=2) as pool:
-        first = [pool.submit(run_edem, works[name], "run", "case.toml", "--out", out, *extra,
-                             *(("--set", f"time.steps={stop}") if out == "resumed" else ()),
-                             cache=cache)
-                 for name, (extra, stop) in VARIANTS.items() for out in ("straight", "resumed")]
+        first = [
+            pool.submit(
+                run_edem,
+                works[name],
+                "run",
+                "case.toml",
+                "--out",
+                out,
+                *extra,
+                *(("--set", f"time.steps={stop}") if out == "resumed" else ()),
+                cache=cache,
+            )
+            for name, (extra, stop) in VARIANTS.items()
+            for out in ("straight", "resumed")
+        ]
         for future in first:
             check_ok(future.result())
         for name, (_, stop) in VARIANTS.items():
             with h5py.File(works[name] / "resumed" / "checkpoint.h5", "r") as file:
                 assert int(file.attrs["step"]) == stop
-        second = [pool.submit(run_edem, works[name], "run", "case.toml", "--out", "resumed",
-                              "--resume", *extra, "--set", f"time.steps={STEPS}", cache=cache)
-                  for name, (extra, _) in VARIANTS.items()]
+        second = [
+            pool.submit(
+                run_edem,
+                works[name],
+                "run",
+                "case.toml",
+                "--out",
+                "resumed",
+                "--resume",
+                *extra,
+                "--set",
+                f"time.steps={STEPS}",
+                cache=cache,
+            )
+            for name, (extra, _) in VARIANTS.items()
+        ]
         for future in second:
             check_ok(future.result())
     return works
@@ -151,12 +178,13 @@ def test_surface_datasets_have_the_documented_shapes(runs):
         # each particle's total (free + induced) charge integrates to its free charge:
         # flat triangle areas, scaled to the exact surface area, times sigma
         corners = vertices[triangles] * scale[b]
-        flat = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
-                                             corners[:, 2] - corners[:, 0]), axis=1)
+        flat = 0.5 * np.linalg.norm(
+            np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+        )
         area = flat * ellipsoid_surface_area(SEMI_AXES[b]) / flat.sum()
-        total = charge[:, start[b]:start[b + 1]] @ area
+        total = charge[:, start[b] : start[b + 1]] @ area
         np.testing.assert_allclose(total, CHARGE[b], rtol=1e-2)
-        assert np.any(charge[:, start[b]:start[b + 1]].std(axis=1) > 0)  # it is polarised
+        assert np.any(charge[:, start[b] : start[b + 1]].std(axis=1) > 0)  # it is polarised
 
 
 def test_resumed_run_has_the_same_datasets(runs):
@@ -183,8 +211,18 @@ def test_resume_is_bitwise_identical(runs, variant):
         b = datasets(resumed / "trajectory.h5", group)
         for name in a:
             if not np.array_equal(a[name], b[name]):
-                frame = next((t for t in range(len(a[name])) if not np.array_equal(
-                    a[name][t], b[name][t])), None) if group == "frames" else None
+                frame = (
+                    next(
+                        (
+                            t
+                            for t in range(len(a[name]))
+                            if not np.array_equal(a[name][t], b[name][t])
+                        ),
+                        None,
+                    )
+                    if group == "frames"
+                    else None
+                )
                 differ.append(f"{name} (first at frame {frame})")
     a, b = datasets(straight / "checkpoint.h5"), datasets(resumed / "checkpoint.h5")
     differ += [f"checkpoint {name}" for name in a if not np.array_equal(a[name], b[name])]
@@ -194,8 +232,10 @@ def test_resume_is_bitwise_identical(runs, variant):
 def test_forces_are_solved_every_update_every_steps(runs):
     """Frame n carries the forces at x_n. With update_every = 3 they must be solved at steps
     0, 3, 6, ... and held (bit for bit) in between."""
-    force = datasets(runs["unrefined"] / "straight" / "trajectory.h5",
-                     "frames")["frames/force_electric"]
+    force = datasets(runs["unrefined"] / "straight" / "trajectory.h5", "frames")[
+        "frames/force_electric"
+    ]
     changed = [n for n in range(1, STEPS + 1) if not np.array_equal(force[n], force[n - 1])]
     assert changed == list(range(UPDATE_EVERY, STEPS + 1, UPDATE_EVERY)), (
-        f"electric forces change at steps {changed}")
+        f"electric forces change at steps {changed}"
+    )

@@ -11,9 +11,16 @@ net induced charge < 1e-16 of sum |q_b|; the fitted amplitude is 0.1% from PHYSI
 
 import numpy as np
 import pytest
+from electrostatics_helpers import (
+    EPS0,
+    MM,
+    bound_density,
+    report,
+    solve,
+    sphere_dipole,
+    sphere_in_field_conventions,
+)
 
-from electrostatics_helpers import (EPS0, MM, bound_density, report, solve, sphere_dipole,
-                                    sphere_in_field_conventions)
 from edem_cli.benchmarks import references as ref
 
 R = 1.0 * MM
@@ -51,13 +58,16 @@ def test_induced_density_matches_the_analytic_law(neutral_sphere_solutions, km):
     expected = ref.dielectric_sphere_surface_charge(_cos_theta(sol), R, kp, km, E0)
     # the reference itself, typed out: 3 eps0 kappa_m (kt - 1)/(kt + 2) E0 cos(theta)
     kt = kp / km
-    np.testing.assert_allclose(expected, 3 * EPS0 * km * (kt - 1) / (kt + 2) * E0
-                               * _cos_theta(sol), rtol=1e-12)
+    np.testing.assert_allclose(
+        expected, 3 * EPS0 * km * (kt - 1) / (kt + 2) * E0 * _cos_theta(sol), rtol=1e-12
+    )
     peak = np.abs(expected).max()
     error = np.abs(sigma_b - expected).max() / peak
     rms = np.sqrt(np.mean((sigma_b - expected) ** 2)) / peak
-    report(f"sphere in a field, kappa_m = {km}, kappa_p = {kp}, {sol.patches.count} patches",
-           [f"max |sigma_b - analytic| / peak = {error:.3e}", f"rms / peak = {rms:.3e}"])
+    report(
+        f"sphere in a field, kappa_m = {km}, kappa_p = {kp}, {sol.patches.count} patches",
+        [f"max |sigma_b - analytic| / peak = {error:.3e}", f"rms / peak = {rms:.3e}"],
+    )
     assert error < 3e-3
     assert rms < 1.5e-3
 
@@ -71,8 +81,10 @@ def test_induced_dipole_and_zero_net_charge(neutral_sphere_solutions, km):
     expected = sphere_dipole(R, CASES[km], km, E0 * DIRECTION)
     error = np.linalg.norm(dipole - expected) / np.linalg.norm(expected)
     net = abs(q_b.sum()) / np.abs(q_b).sum()
-    report(f"sphere dipole, kappa_m = {km}", [f"|p - p_Jackson| / |p| = {error:.3e}",
-                                             f"net induced charge / sum |q_b| = {net:.1e}"])
+    report(
+        f"sphere dipole, kappa_m = {km}",
+        [f"|p - p_Jackson| / |p| = {error:.3e}", f"net induced charge / sum |q_b| = {net:.1e}"],
+    )
     assert error < 3e-3
     assert net < 1e-12
     # a neutral body in a uniform field feels no force, and p is parallel to E (no torque)
@@ -92,9 +104,13 @@ def test_the_drafts_conventions_are_ruled_out(neutral_sphere_solutions, km):
     s = (w * cos * bound_density(sol)).sum() / (w * cos * cos).sum() / (EPS0 * km * E0)
     laws = sphere_in_field_conventions(kt)
     assert laws["PHYSICS.md"] == pytest.approx(3 * (kt - 1) / (kt + 2), rel=1e-12)
-    report(f"fitted s/(eps E0) = {s:.5f}, kt = {kt}",
-           [f"{name:16s} predicts {value:+.5f}  (|s - it| / s = {abs(s - value) / s:.3f})"
-            for name, value in laws.items()])
+    report(
+        f"fitted s/(eps E0) = {s:.5f}, kt = {kt}",
+        [
+            f"{name:16s} predicts {value:+.5f}  (|s - it| / s = {abs(s - value) / s:.3f})"
+            for name, value in laws.items()
+        ],
+    )
     correct = laws.pop("PHYSICS.md")
     assert abs(s - correct) < 2e-3 * abs(correct)
     for name, wrong in laws.items():
@@ -108,8 +124,10 @@ def test_force_on_a_charged_dielectric_sphere_is_exactly_qE(km):
     _, sol = solve([R] * 3, [q], [3.0], km, field, CENTRE, TURN)
     error = np.abs(sol.force[0] - q * field).max() / (q * np.linalg.norm(field))
     torque = np.linalg.norm(sol.torque[0]) / (q * np.linalg.norm(field) * R)
-    report(f"charged sphere (kappa_p = 3) in a field, kappa_m = {km}",
-           [f"|F - q E| / qE = {error:.1e}", f"|M| / (q E R) = {torque:.1e}"])
+    report(
+        f"charged sphere (kappa_p = 3) in a field, kappa_m = {km}",
+        [f"|F - q E| / qE = {error:.1e}", f"|M| / (q E R) = {torque:.1e}"],
+    )
     assert error < 1e-9
     assert torque < 2e-3
 
@@ -126,8 +144,9 @@ def test_sphere_in_field_error_falls_as_the_mesh_is_refined():
     field = E0 * DIRECTION
     density, dipole, rows = [], [], []
     for resolution in RESOLUTIONS:
-        _, sol = solve([R] * 3, [0.0], [kp], km, field, CENTRE, TURN,
-                       patches_per_unit_sphere=resolution)
+        _, sol = solve(
+            [R] * 3, [0.0], [kp], km, field, CENTRE, TURN, patches_per_unit_sphere=resolution
+        )
         p = sol.patches
         sigma_b = bound_density(sol)
         expected = ref.dielectric_sphere_surface_charge(p.normal @ DIRECTION, R, kp, km, E0)

@@ -13,8 +13,8 @@ Table 1. The set-up (inverting the body's own block) grows as P^3: a = 2, 3, 4 t
 
 import numpy as np
 import pytest
-
 from electrostatics_helpers import MM, passive_matrix, random_quaternions, report, solve
+
 from edem_cli.benchmarks import references as ref
 
 E0 = 1.0e5
@@ -34,10 +34,15 @@ def check_torque(a, km, kp, quaternion=None):
     expected = rot.T @ ref.ellipsoid_torque(semi, kp, km, rot @ field)
     error = np.linalg.norm(sol.torque[0] - expected) / np.linalg.norm(expected)
     count = sol.patches.count
-    report(f"A.2 a = {a}, kappa_m = {km}, kappa_p = {kp}, {count} patches "
-           f"(Table 1: {TABLE_1[a]})", [f"M = {sol.torque[0]}", f"M_ref = {expected}",
-                                        f"|M - M_ref| / |M_ref| = {error:.3e}",
-                                        f"{sol.seconds:.2f} s solve"])
+    report(
+        f"A.2 a = {a}, kappa_m = {km}, kappa_p = {kp}, {count} patches (Table 1: {TABLE_1[a]})",
+        [
+            f"M = {sol.torque[0]}",
+            f"M_ref = {expected}",
+            f"|M - M_ref| / |M_ref| = {error:.3e}",
+            f"{sol.seconds:.2f} s solve",
+        ],
+    )
     assert sol.report.converged
     assert abs(count / TABLE_1[a] - 1) < 0.03, "patch count far from Table 1"
     # a neutral body in a uniform field: no force
@@ -67,10 +72,12 @@ def test_torque_of_a_turned_spheroid_turns_with_it():
 
 
 def test_a_sphere_feels_no_torque():
-    _, sol = solve(np.ones(3) * MM, [0.0], [2.5], 1.0, FIELD, [0.0, 0.0, 0.0],
-                   random_quaternions(1, 6))
+    _, sol = solve(
+        np.ones(3) * MM, [0.0], [2.5], 1.0, FIELD, [0.0, 0.0, 0.0], random_quaternions(1, 6)
+    )
     # scale: what a = 2 feels, 2.2 eps0 E0^2 mm^3
     scale = 2.2 * 8.85e-12 * E0**2 * MM**3
-    report("A.2 a = 1", [f"|M| = {np.linalg.norm(sol.torque[0]):.2e} N m "
-                         f"(a = 2 feels {scale:.2e})"])
+    report(
+        "A.2 a = 1", [f"|M| = {np.linalg.norm(sol.torque[0]):.2e} N m (a = 2 feels {scale:.2e})"]
+    )
     assert np.linalg.norm(sol.torque[0]) < 1e-3 * scale

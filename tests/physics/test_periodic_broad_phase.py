@@ -9,7 +9,6 @@ spectator spheres stretch the open y and z extents so that the cell grid is coar
 import math
 
 import numpy as np
-import pytest
 
 from edem_cli.build import build
 from edem_cli.config import validate_case
@@ -26,12 +25,18 @@ def pressed_pair(periodic_x):
         {"material": "g", "semi_axes": [MM] * 3, "position": [1.0 * MM, 60 * MM, 60 * MM]},
         {"material": "g", "semi_axes": [MM] * 3, "position": [1.0 * MM, 60 * MM, 0.0]},
     ]
-    data = {"name": "pressed", "time": {"dt": 1e-7, "steps": 1},
-            "material": [{"name": "g", "density": 2500.0, "youngs_modulus": E,
-                          "poisson_ratio": NU}],
-            "particle": particles, "contact": {"allow_initial_overlap": True},
-            "domain": {"min": [0.0, -5 * MM, -5 * MM], "max": [7.35 * MM, 70 * MM, 70 * MM],
-                       "periodic": [periodic_x, False, False]}}
+    data = {
+        "name": "pressed",
+        "time": {"dt": 1e-7, "steps": 1},
+        "material": [{"name": "g", "density": 2500.0, "youngs_modulus": E, "poisson_ratio": NU}],
+        "particle": particles,
+        "contact": {"allow_initial_overlap": True},
+        "domain": {
+            "min": [0.0, -5 * MM, -5 * MM],
+            "max": [7.35 * MM, 70 * MM, 70 * MM],
+            "periodic": [periodic_x, False, False],
+        },
+    }
     state, sim = build(validate_case(data, "test"))
     stepper = Stepper(state, sim)
     stepper.evaluate_forces()

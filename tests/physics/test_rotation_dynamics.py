@@ -41,21 +41,35 @@ def euler_rhs(inertia, torque_body=np.zeros(3)):
 
     def rhs(_t, y):
         e1, e2, e3, eta, wx, wy, wz = y
-        dq = 0.5 * np.array([eta * wx - e3 * wy + e2 * wz,
-                             e3 * wx + eta * wy - e1 * wz,
-                             -e2 * wx + e1 * wy + eta * wz,
-                             -e1 * wx - e2 * wy - e3 * wz])
-        dw = np.array([((iy - iz) * wy * wz + torque_body[0]) / ix,
-                       ((iz - ix) * wz * wx + torque_body[1]) / iy,
-                       ((ix - iy) * wx * wy + torque_body[2]) / iz])
+        dq = 0.5 * np.array(
+            [
+                eta * wx - e3 * wy + e2 * wz,
+                e3 * wx + eta * wy - e1 * wz,
+                -e2 * wx + e1 * wy + eta * wz,
+                -e1 * wx - e2 * wy - e3 * wz,
+            ]
+        )
+        dw = np.array(
+            [
+                ((iy - iz) * wy * wz + torque_body[0]) / ix,
+                ((iz - ix) * wz * wx + torque_body[1]) / iy,
+                ((ix - iy) * wx * wy + torque_body[2]) / iz,
+            ]
+        )
         return np.concatenate((dq, dw))
 
     return rhs
 
 
 def reference_solution(q0, omega0, inertia, duration):
-    sol = solve_ivp(euler_rhs(inertia), (0.0, duration), np.concatenate((q0, omega0)),
-                    method="DOP853", rtol=1e-13, atol=1e-14)
+    sol = solve_ivp(
+        euler_rhs(inertia),
+        (0.0, duration),
+        np.concatenate((q0, omega0)),
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-14,
+    )
     y = sol.y[:, -1]
     return unit(y[:4]), y[4:]
 
@@ -89,7 +103,7 @@ def orientation_error(qa, qb):
 
 
 def test_torque_free_asymmetric_body_conserves_energy_and_angular_momentum():
-    mass, inertia = body([3e-3, 2e-3, 1e-3])
+    _, inertia = body([3e-3, 2e-3, 1e-3])
     i3 = inertia[0]
     assert len(set(np.round(i3 / i3.min(), 6))) == 3  # truly asymmetric
     omega0 = np.array([60.0, -40.0, 25.0])
@@ -105,9 +119,11 @@ def test_torque_free_asymmetric_body_conserves_energy_and_angular_momentum():
     l_norm_drift = np.max(np.abs(np.linalg.norm(l_in, axis=1) / np.linalg.norm(l_in[0]) - 1.0))
     l_vec_drift = np.max(np.linalg.norm(l_in - l_in[0], axis=1)) / np.linalg.norm(l_in[0])
     q_norm = np.max(np.abs(np.linalg.norm(qs, axis=1) - 1.0))
-    print(f"\n[torque-free asymmetric, {steps} steps, |Omega| h = 3e-3] "
-          f"max |dE/E| = {e_drift:.3e}, max |d|L|/|L|| = {l_norm_drift:.3e}, "
-          f"max |dL|/|L| = {l_vec_drift:.3e}, max ||q| - 1| = {q_norm:.1e}")
+    print(
+        f"\n[torque-free asymmetric, {steps} steps, |Omega| h = 3e-3] "
+        f"max |dE/E| = {e_drift:.3e}, max |d|L|/|L|| = {l_norm_drift:.3e}, "
+        f"max |dL|/|L| = {l_vec_drift:.3e}, max ||q| - 1| = {q_norm:.1e}"
+    )
 
     # The motion is a genuine tumble: the body rate wanders far from its start.
     assert np.max(np.linalg.norm(ws - omega0, axis=1)) > 0.5 * np.linalg.norm(omega0)
@@ -157,8 +173,10 @@ def test_rotation_integrator_is_second_order():
         errors_exact.append(orientation_error(q, q_exact))
     ratios = np.array(errors[:-1]) / np.array(errors[1:])
     ratios_exact = np.array(errors_exact[:-1]) / np.array(errors_exact[1:])
-    print(f"\n[convergence] errors vs 64x-finer run {np.array(errors)}, ratios {ratios}; "
-          f"vs DOP853 ratios {ratios_exact}")
+    print(
+        f"\n[convergence] errors vs 64x-finer run {np.array(errors)}, ratios {ratios}; "
+        f"vs DOP853 ratios {ratios_exact}"
+    )
     assert np.all((ratios > 3.6) & (ratios < 4.4))
     assert np.all((ratios_exact > 3.6) & (ratios_exact < 4.4))
     # The 64x-finer run itself agrees with the independent solution.
@@ -171,8 +189,11 @@ def test_rotation_integrator_is_second_order():
 
 
 def rodrigues(v, axis, angle):
-    return (v * math.cos(angle) + np.cross(axis, v) * math.sin(angle)
-            + axis * (axis @ v) * (1.0 - math.cos(angle)))
+    return (
+        v * math.cos(angle)
+        + np.cross(axis, v) * math.sin(angle)
+        + axis * (axis @ v) * (1.0 - math.cos(angle))
+    )
 
 
 @pytest.mark.parametrize("semi_axes", [[2e-3, 2e-3, 1e-3], [1e-3, 1e-3, 3e-3]])
@@ -189,7 +210,7 @@ def test_torque_free_symmetric_top_precession(semi_axes):
     lam = (i3 - i1) / i1 * omega0[2]
     duration = 2 * (2 * math.pi / abs(lam))  # two body-frame precession periods
     w = np.linalg.norm(omega0)
-    steps = int(math.ceil(duration * w / 1e-3))
+    steps = math.ceil(duration * w / 1e-3)
     h = duration / steps
     qs, ws = run_drift(q0, omega0, inertia[0], h, steps, record=True)
     t = np.arange(steps + 1) * h
@@ -207,15 +228,16 @@ def test_torque_free_symmetric_top_precession(semi_axes):
     sym_expected = np.array([rodrigues(sym0, axis_l, rate_l * tt) for tt in t[::50]])
     sym = rotation_matrices(np.ascontiguousarray(qs[::50]))[:, 2, :]
     err_axis = np.max(np.linalg.norm(sym - sym_expected, axis=1))
-    print(f"\n[symmetric top {semi_axes}] body precession rel. error {err_body:.2e}, "
-          f"Omega_3 rel. error {err_spin:.2e}, inertial axis error {err_axis:.2e}")
+    print(
+        f"\n[symmetric top {semi_axes}] body precession rel. error {err_body:.2e}, "
+        f"Omega_3 rel. error {err_spin:.2e}, inertial axis error {err_axis:.2e}"
+    )
     assert err_body < 1e-10
     assert err_spin < 1e-13
     assert err_axis < 1e-10
 
 
-@pytest.mark.parametrize("semi_axes", [[1e-3, 5e-4, 5e-4], [1e-3, 3e-3, 1e-3],
-                                       [2e-3, 2e-3, 1e-3]])
+@pytest.mark.parametrize("semi_axes", [[1e-3, 5e-4, 5e-4], [1e-3, 3e-3, 1e-3], [2e-3, 2e-3, 1e-3]])
 def test_spheroid_drift_is_exact_at_a_coarse_step(semi_axes):
     """Two equal moments about any body axis: ten steps of |Omega| h = 0.3 land on the
     high-accuracy solution of Euler's equations, which a second-order splitting misses by
@@ -227,8 +249,10 @@ def test_spheroid_drift_is_exact_at_a_coarse_step(semi_axes):
     h = 0.3 / np.linalg.norm(omega0)
     q, om = run_drift(q0, omega0, inertia[0], h, steps)
     q_ref, om_ref = reference_solution(q0, omega0, inertia[0], steps * h)
-    print(f"\n[spheroid {semi_axes}] orientation error {orientation_error(q, q_ref):.1e}, "
-          f"Omega error {np.abs(om - om_ref).max() / np.abs(om_ref).max():.1e}")
+    print(
+        f"\n[spheroid {semi_axes}] orientation error {orientation_error(q, q_ref):.1e}, "
+        f"Omega error {np.abs(om - om_ref).max() / np.abs(om_ref).max():.1e}"
+    )
     assert orientation_error(q, q_ref) < 1e-11
     np.testing.assert_allclose(om, om_ref, rtol=0, atol=1e-11 * np.abs(om_ref).max())
 
@@ -250,9 +274,11 @@ def test_spin_about_a_principal_axis_is_exact(axis):
     q, om = run_drift(q0, omega0, inertia[0], h, steps)
     angle = omega0[axis] * steps * h
     c, s = math.cos(angle), math.sin(angle)
-    elementary = [np.array([[1, 0, 0], [0, c, s], [0, -s, c]]),
-                  np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]]),
-                  np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])][axis]
+    elementary = [
+        np.array([[1, 0, 0], [0, c, s], [0, -s, c]]),
+        np.array([[c, 0, -s], [0, 1, 0], [s, 0, c]]),
+        np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]),
+    ][axis]
     np.testing.assert_allclose(om, omega0, atol=1e-12)
     np.testing.assert_allclose(passive(q), elementary @ passive(q0), atol=1e-11)
 
@@ -338,8 +364,14 @@ def test_constant_body_torque_on_asymmetric_body_against_ode():
     q0 = unit([0.1, -0.4, 0.3, 0.8])
     omega0 = np.array([4.0, -2.0, 3.0])
     duration = 0.5
-    sol = solve_ivp(euler_rhs(i3, m_body), (0.0, duration), np.concatenate((q0, omega0)),
-                    method="DOP853", rtol=1e-13, atol=1e-14)
+    sol = solve_ivp(
+        euler_rhs(i3, m_body),
+        (0.0, duration),
+        np.concatenate((q0, omega0)),
+        method="DOP853",
+        rtol=1e-13,
+        atol=1e-14,
+    )
     q_ref, om_ref = unit(sol.y[:4, -1]), sol.y[4:, -1]
 
     def run(steps):
@@ -358,8 +390,9 @@ def test_constant_body_torque_on_asymmetric_body_against_ode():
     errors = []
     for steps in (500, 1000):
         q, om = run(steps)
-        errors.append(orientation_error(q, q_ref) + np.linalg.norm(om - om_ref)
-                      / np.linalg.norm(om_ref))
+        errors.append(
+            orientation_error(q, q_ref) + np.linalg.norm(om - om_ref) / np.linalg.norm(om_ref)
+        )
     # Not a trivial case: the torque changes the rate by far more than the error.
     assert np.linalg.norm(om_ref - omega0) > 1.0
     assert errors[0] < 1e-4

@@ -22,10 +22,10 @@ def _lattice_with_walls():
     top = CELLS * 0.98e-3
     data["domain"]["periodic"] = [True, True, False]
     data["field"] = {"gravity": [0.0, 0.0, -9.81]}
-    data["wall"] = [{"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0],
-                     "material": "bench"},
-                    {"point": [0.0, 0.0, top], "normal": [0.0, 0.0, -1.0],
-                     "material": "bench"}]
+    data["wall"] = [
+        {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0], "material": "bench"},
+        {"point": [0.0, 0.0, top], "normal": [0.0, 0.0, -1.0], "material": "bench"},
+    ]
     state, sim = build(validate_case(data, "test"))
     stepper = Stepper(state, sim)
     stepper.evaluate_forces()
@@ -34,11 +34,17 @@ def _lattice_with_walls():
 
 def _dynamic_arrays(stepper):
     state, contacts = stepper.state, stepper.contacts
-    return {"position": state.position, "velocity": state.velocity,
-            "quaternion": state.quaternion, "omega_body": state.omega_body,
-            "force_contact": state.force_contact, "torque_contact": state.torque_contact,
-            "history": contacts.history, "tau1": contacts.tau1,
-            "wall_history": contacts.wall_history}
+    return {
+        "position": state.position,
+        "velocity": state.velocity,
+        "quaternion": state.quaternion,
+        "omega_body": state.omega_body,
+        "force_contact": state.force_contact,
+        "torque_contact": state.torque_contact,
+        "history": contacts.history,
+        "tau1": contacts.tau1,
+        "wall_history": contacts.wall_history,
+    }
 
 
 def test_advance_is_bitwise_equal_to_single_steps():
@@ -58,47 +64,127 @@ def test_advance_is_bitwise_equal_to_single_steps():
 def _pair_outputs(stepper, kernel, rotation):
     """Everything the pair kernel writes, from the stage's slots (slots of pairs already apart
     are kept), with the given rotation rows (or None)."""
-    state, contacts, contact, particles = (stepper.state, stepper.contacts, stepper.contact,
-                                           stepper.particles)
+    state, contacts, contact, particles = (
+        stepper.state,
+        stepper.contacts,
+        stepper.contact,
+        stepper.particles,
+    )
     sim = stepper.sim
-    out = [contact.second_force.copy(), contact.second_torque.copy(), contact.overlap.copy(),
-           contact.status.copy(), np.empty_like(contact.first_force),
-           np.empty_like(contact.first_torque), np.empty_like(contact.chunk)]
+    out = [
+        contact.second_force.copy(),
+        contact.second_torque.copy(),
+        contact.overlap.copy(),
+        contact.status.copy(),
+        np.empty_like(contact.first_force),
+        np.empty_like(contact.first_torque),
+        np.empty_like(contact.chunk),
+    ]
     tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
-    kernel(contacts.pairs, contacts.start_i, contacts.slot_j, state.position, rotation,
-           state.velocity, particles.omega_inertial, state.semi_axes,
-           contact.inverse_semi_axes, contact.bounding, contact.is_sphere,
-           contact.inverse_smallest, state.mass, state.material, sim.e_star, sim.g_star,
-           contact.tangential_damping, contact.box, sim.periodic, sim.damping, sim.friction,
-           sim.dt, sim.friction_model, tau1, tau2, history, *out)
-    return out + [tau1, tau2, history]
+    kernel(
+        contacts.pairs,
+        contacts.start_i,
+        contacts.slot_j,
+        state.position,
+        rotation,
+        state.velocity,
+        particles.omega_inertial,
+        state.semi_axes,
+        contact.inverse_semi_axes,
+        contact.bounding,
+        contact.is_sphere,
+        contact.inverse_smallest,
+        state.mass,
+        state.material,
+        sim.e_star,
+        sim.g_star,
+        contact.tangential_damping,
+        contact.box,
+        sim.periodic,
+        sim.damping,
+        sim.friction,
+        sim.dt,
+        sim.friction_model,
+        tau1,
+        tau2,
+        history,
+        *out,
+    )
+    return [*out, tau1, tau2, history]
 
 
 def _pass_outputs(stepper, kernel, wall_point):
     """Everything a fused particle pass writes, from copies of the state, with the given wall
     points (or None)."""
-    state, contacts, contact, particles = (stepper.state, stepper.contacts, stepper.contact,
-                                           stepper.particles)
+    state, contacts, contact, particles = (
+        stepper.state,
+        stepper.contacts,
+        stepper.contact,
+        stepper.particles,
+    )
     sim = stepper.sim
-    copies = {name: getattr(state, name).copy() for name in
-              ("position", "quaternion", "velocity", "omega_body", "force_contact",
-               "torque_contact")}
+    copies = {
+        name: getattr(state, name).copy()
+        for name in (
+            "position",
+            "quaternion",
+            "velocity",
+            "omega_body",
+            "force_contact",
+            "torque_contact",
+        )
+    }
     wall_history = contacts.wall_history.copy()
     totals = particles.total_force.copy(), particles.total_torque.copy()
     frames = particles.rotation.copy(), particles.omega_inertial.copy()
     results = np.zeros_like(particles.results)
-    kernel(True, True, True, sim.dt, contact.first_force, contact.first_torque,
-           contacts.start_j, contact.second_force, contact.second_torque,
-           wall_point, sim.wall_normal, sim.wall_material, sim.e_star, sim.g_star,
-           contact.tangential_damping, sim.damping, sim.friction, sim.friction_model,
-           wall_history, particles.wall_load.copy(), copies["position"], copies["quaternion"], copies["velocity"],
-           copies["omega_body"], state.semi_axes, contact.smallest, state.mass,
-           state.inertia, particles.inverse_mass, particles.inverse_inertia,
-           state.material, sim.gravity, state.force_electric, state.torque_electric,
-           copies["force_contact"], copies["torque_contact"], *totals, *frames,
-           contacts.reference, contacts.reference_quaternion, contact.rotation_reach,
-           contact.box, sim.periodic, results)
-    return list(copies.values()) + [wall_history, *totals, *frames, results]
+    kernel(
+        True,
+        True,
+        True,
+        sim.dt,
+        contact.first_force,
+        contact.first_torque,
+        contacts.start_j,
+        contact.second_force,
+        contact.second_torque,
+        wall_point,
+        sim.wall_normal,
+        sim.wall_material,
+        sim.e_star,
+        sim.g_star,
+        contact.tangential_damping,
+        sim.damping,
+        sim.friction,
+        sim.friction_model,
+        wall_history,
+        particles.wall_load.copy(),
+        copies["position"],
+        copies["quaternion"],
+        copies["velocity"],
+        copies["omega_body"],
+        state.semi_axes,
+        contact.smallest,
+        state.mass,
+        state.inertia,
+        particles.inverse_mass,
+        particles.inverse_inertia,
+        state.material,
+        sim.gravity,
+        state.force_electric,
+        state.torque_electric,
+        copies["force_contact"],
+        copies["torque_contact"],
+        *totals,
+        *frames,
+        contacts.reference,
+        contacts.reference_quaternion,
+        contact.rotation_reach,
+        contact.box,
+        sim.periodic,
+        results,
+    )
+    return [*list(copies.values()), wall_history, *totals, *frames, results]
 
 
 def _assert_same_bits(a, b):
@@ -110,10 +196,14 @@ def test_serial_and_parallel_kernels_give_the_same_bits():
     stepper = _lattice_with_walls()
     stepper.advance(20)
     rotation, walls = stepper.particles.rotation, stepper.sim.wall_point
-    _assert_same_bits(_pair_outputs(stepper, contact_pairs.pair_forces_serial, rotation),
-                      _pair_outputs(stepper, contact_pairs.pair_forces_parallel, rotation))
-    _assert_same_bits(_pass_outputs(stepper, step_kernels.particle_pass_serial, walls),
-                      _pass_outputs(stepper, step_kernels.particle_pass_parallel, walls))
+    _assert_same_bits(
+        _pair_outputs(stepper, contact_pairs.pair_forces_serial, rotation),
+        _pair_outputs(stepper, contact_pairs.pair_forces_parallel, rotation),
+    )
+    _assert_same_bits(
+        _pass_outputs(stepper, step_kernels.particle_pass_serial, walls),
+        _pass_outputs(stepper, step_kernels.particle_pass_parallel, walls),
+    )
 
 
 def test_kernels_compiled_without_ellipsoids_or_walls_give_the_same_bits():

@@ -15,20 +15,39 @@ from edem_cli.build import build
 from edem_cli.config import validate_case
 from edem_cli.stepper import Stepper
 
-GLASS = {"name": "glass", "density": 2500.0, "youngs_modulus": 1e7, "poisson_ratio": 0.25,
-         "permittivity": 5.0}
+GLASS = {
+    "name": "glass",
+    "density": 2500.0,
+    "youngs_modulus": 1e7,
+    "poisson_ratio": 0.25,
+    "permittivity": 5.0,
+}
 
 PARTICLES = [
     # asymmetric, tumbling about all three axes (inertial angular velocity)
-    {"material": "glass", "semi_axes": [1.5e-3, 1.0e-3, 0.5e-3], "position": [0.01, 0.02, 0.5],
-     "velocity": [0.05, 0.1, 0.2], "angular_velocity": [30.0, 1.0, 0.5]},
+    {
+        "material": "glass",
+        "semi_axes": [1.5e-3, 1.0e-3, 0.5e-3],
+        "position": [0.01, 0.02, 0.5],
+        "velocity": [0.05, 0.1, 0.2],
+        "angular_velocity": [30.0, 1.0, 0.5],
+    },
     # prolate, Euler-angle orientation, thrown upwards
-    {"material": "glass", "semi_axes": [2.0e-3, 0.5e-3, 0.5e-3], "position": [0.1, -0.03, 0.2],
-     "euler": [0.3, 1.1, -0.7], "velocity": [-0.5, 0.0, 3.0],
-     "angular_velocity": [0.0, 5.0, 40.0]},
+    {
+        "material": "glass",
+        "semi_axes": [2.0e-3, 0.5e-3, 0.5e-3],
+        "position": [0.1, -0.03, 0.2],
+        "euler": [0.3, 1.1, -0.7],
+        "velocity": [-0.5, 0.0, 3.0],
+        "angular_velocity": [0.0, 5.0, 40.0],
+    },
     # sphere at rest, quaternion orientation, no spin
-    {"material": "glass", "semi_axes": [1.0e-3, 1.0e-3, 1.0e-3], "position": [-0.2, 0.3, 1.0],
-     "orientation": [0.0, 0.0, 0.3826834, 0.9238795]},
+    {
+        "material": "glass",
+        "semi_axes": [1.0e-3, 1.0e-3, 1.0e-3],
+        "position": [-0.2, 0.3, 1.0],
+        "orientation": [0.0, 0.0, 0.3826834, 0.9238795],
+    },
 ]
 
 
@@ -44,9 +63,13 @@ def single_numba_thread():
 
 
 def make_stepper(gravity, dt=1e-5, steps=10_000, particles=PARTICLES):
-    data = {"name": "physics", "field": {"gravity": list(gravity)},
-            "time": {"dt": dt, "steps": steps}, "material": [GLASS],
-            "particle": copy.deepcopy(particles)}
+    data = {
+        "name": "physics",
+        "field": {"gravity": list(gravity)},
+        "time": {"dt": dt, "steps": steps},
+        "material": [GLASS],
+        "particle": copy.deepcopy(particles),
+    }
     state, sim = build(validate_case(data, "test"))
     stepper = Stepper(state, sim)
     stepper.evaluate_forces()
@@ -61,7 +84,7 @@ def ballistic_errors(stepper, x0, v0, g, t):
     x_exact = x0 + v0 * t + 0.5 * g * t * t
     v_exact = v0 + g * t
     gn = np.linalg.norm(g)
-    x_scale = (np.linalg.norm(x0, axis=1) + np.linalg.norm(v0, axis=1) * t + 0.5 * gn * t * t)
+    x_scale = np.linalg.norm(x0, axis=1) + np.linalg.norm(v0, axis=1) * t + 0.5 * gn * t * t
     v_scale = np.linalg.norm(v0, axis=1) + gn * t
     x_err = np.linalg.norm(state.position - x_exact, axis=1) / x_scale
     v_err = np.linalg.norm(state.velocity - v_exact, axis=1) / np.maximum(v_scale, 1e-300)
@@ -96,8 +119,11 @@ def free_flight_run():
     for p in particles:
         p["angular_velocity"] = [300.0, -200.0, 150.0]
     stepper = make_stepper((0.0, 0.0, 0.0), steps=STEPS, particles=particles)
-    x0, v0, q0 = (stepper.state.position.copy(), stepper.state.velocity.copy(),
-                  stepper.state.quaternion.copy())
+    x0, v0, q0 = (
+        stepper.state.position.copy(),
+        stepper.state.velocity.copy(),
+        stepper.state.quaternion.copy(),
+    )
     for _ in range(stepper.sim.steps):
         stepper.step()
     return stepper, x0, v0, q0
@@ -110,8 +136,10 @@ def test_ballistic_motion_under_gravity(gravity_run):
     t = sim.steps * sim.dt
     assert state.step == STEPS
     x_err, v_err = ballistic_errors(stepper, x0, v0, g, t)
-    print(f"\n[ballistic g={GRAVITY}, {STEPS} steps] rel. position error {x_err:.2e}, "
-          f"rel. velocity error {v_err:.2e}")
+    print(
+        f"\n[ballistic g={GRAVITY}, {STEPS} steps] rel. position error {x_err:.2e}, "
+        f"rel. velocity error {v_err:.2e}"
+    )
     # The fall is large compared with the tolerance: |g| t^2/2 = 0.049 m.
     assert np.linalg.norm(state.position - x0 - v0 * t, axis=1).min() > 0.04
     assert x_err < 1e-12
@@ -123,9 +151,11 @@ def test_free_flight_without_gravity(free_flight_run):
     state, sim = stepper.state, stepper.sim
     t = sim.steps * sim.dt
     x_err, _ = ballistic_errors(stepper, x0, v0, np.zeros(3), t)
-    print(f"\n[free flight, {STEPS} steps, spinning] rel. position error {x_err:.2e} "
-          f"(round-off floor {ROUND_OFF_FLOOR:.1e}), "
-          f"velocity change {np.abs(state.velocity - v0).max():.1e}")
+    print(
+        f"\n[free flight, {STEPS} steps, spinning] rel. position error {x_err:.2e} "
+        f"(round-off floor {ROUND_OFF_FLOOR:.1e}), "
+        f"velocity change {np.abs(state.velocity - v0).max():.1e}"
+    )
     # 1e-12 is below what 10^4 float additions can guarantee here (measured ~1e-12), so the
     # bound is the round-off floor; any modelling error would be orders of magnitude larger.
     assert x_err < ROUND_OFF_FLOOR
@@ -165,8 +195,10 @@ def test_energy_conservation_with_gravity(gravity_run):
     worst = np.max(np.abs(total / total[0] - 1.0))
     worst_t = np.max(np.abs((kt + pg) / (kt[0] + pg[0]) - 1.0))
     worst_r = np.max(np.abs(kr / kr[0] - 1.0))
-    print(f"\n[energy with gravity, {STEPS} steps] max |dE/E| total {worst:.2e}, "
-          f"translational+gravitational {worst_t:.2e}, rotational {worst_r:.2e}")
+    print(
+        f"\n[energy with gravity, {STEPS} steps] max |dE/E| total {worst:.2e}, "
+        f"translational+gravitational {worst_t:.2e}, rotational {worst_r:.2e}"
+    )
     # Energy really is exchanged between kinetic and potential forms (~4% of E here, 1e8
     # times the tolerance).
     assert kt.max() - kt.min() > 0.02 * abs(total[0])

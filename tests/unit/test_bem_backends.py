@@ -35,8 +35,15 @@ def _brute_force(position, charge, body):
 @pytest.fixture(scope="module")
 def patch_set():
     semi, position, quaternion, charge = _bodies()
-    solver = InducedCharge(semi, charge, np.full(len(charge), 3.0), 1.0, np.zeros(3),
-                           patches_per_unit_sphere=200, backend="direct")
+    solver = InducedCharge(
+        semi,
+        charge,
+        np.full(len(charge), 3.0),
+        1.0,
+        np.zeros(3),
+        patches_per_unit_sphere=200,
+        backend="direct",
+    )
     patches = build_patches(solver.bodies, position, quaternion, charge, refine=False)
     rng = np.random.default_rng(4)
     q = rng.standard_normal(patches.count) * patches.area
@@ -45,13 +52,15 @@ def patch_set():
 
 def test_direct_matches_brute_force(patch_set):
     _, patches, _, q = patch_set
-    field, potential = DirectBackend().field_potential_others(patches.position, q, patches.body,
-                                                              patches.body_start)
+    field, potential = DirectBackend().field_potential_others(
+        patches.position, q, patches.body, patches.body_start
+    )
     exact_field, exact_potential = _brute_force(patches.position, q, patches.body)
     assert np.abs(field - exact_field).max() <= 1e-12 * np.abs(exact_field).max()
     assert np.abs(potential - exact_potential).max() <= 1e-12 * np.abs(exact_potential).max()
-    normal = DirectBackend().normal_field(patches.position, patches.normal, q, patches.body,
-                                          patches.body_start)
+    normal = DirectBackend().normal_field(
+        patches.position, patches.normal, q, patches.body, patches.body_start
+    )
     exact_normal = np.einsum("ij,ij->i", patches.normal, exact_field)
     assert np.abs(normal - exact_normal).max() <= 1e-12 * np.abs(exact_normal).max()
 
@@ -76,8 +85,16 @@ def test_solutions_agree_across_backends(backend):
     field = np.array([0.0, 1e5, 0.0])
     results = {}
     for name in ("direct", backend):
-        solver = InducedCharge(semi, charge, np.full(len(charge), 4.0), 1.5, field,
-                               patches_per_unit_sphere=200, tolerance=1e-9, backend=name)
+        solver = InducedCharge(
+            semi,
+            charge,
+            np.full(len(charge), 4.0),
+            1.5,
+            field,
+            patches_per_unit_sphere=200,
+            tolerance=1e-9,
+            backend=name,
+        )
         results[name] = solver.solve(position, quaternion)
     a, b = results["direct"], results[backend]
     assert a.report.converged and b.report.converged
@@ -90,8 +107,16 @@ def test_gmres_matches_dense_solve():
     """The preconditioned, warm-started GMRES solution equals a dense solve of the assembled
     operator (columns from unit vectors), including refined patches."""
     semi, position, quaternion, charge = _bodies(count=2, spacing=2.1e-3)
-    solver = InducedCharge(semi, charge, np.array([3.0, 6.0]), 1.0, np.array([2e5, 0, 0]),
-                           patches_per_unit_sphere=60, tolerance=1e-12, backend="direct")
+    solver = InducedCharge(
+        semi,
+        charge,
+        np.array([3.0, 6.0]),
+        1.0,
+        np.array([2e5, 0, 0]),
+        patches_per_unit_sphere=60,
+        tolerance=1e-12,
+        backend="direct",
+    )
     solution = solver.solve(position, quaternion)
     patches = solution.patches
     assert patches.count > solver.bodies.coarse_count  # the close pair was refined

@@ -12,9 +12,15 @@ def _solve(order):
     semi = np.array([[2, 1, 1], [1, 1, 1], [1.5, 1, 0.8]], float)[order] * MICRON
     position = np.array([[0, 0, 0], [3.02, 0, 0], [-1.5, 2.3, 0]], float)[order] * MICRON
     quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
-    solver = InducedCharge(semi, np.array([1e-17, -2e-17, 0.0])[order],
-                           np.array([3.0, 5.0, 2.0])[order], 1.0, np.array([1e5, 0, 0]),
-                           patches_per_unit_sphere=200, backend="direct")
+    solver = InducedCharge(
+        semi,
+        np.array([1e-17, -2e-17, 0.0])[order],
+        np.array([3.0, 5.0, 2.0])[order],
+        1.0,
+        np.array([1e5, 0, 0]),
+        patches_per_unit_sphere=200,
+        backend="direct",
+    )
     solution = solver.solve(position, quaternion)
     assert solution.patches.count > solver.bodies.coarse_count  # the close pair is refined
     inverse = np.argsort(order)
@@ -36,8 +42,7 @@ def test_only_point_charges():
     """Charged spheres of the medium's permittivity: exact Coulomb forces, nothing meshed."""
     semi = np.full((2, 3), 1e-4)
     position = np.array([[0.0, 0, 0], [1e-3, 0, 0]])
-    solver = InducedCharge(semi, np.array([1e-12, 2e-12]), np.array([1.0, 1.0]), 1.0,
-                           np.zeros(3))
+    solver = InducedCharge(semi, np.array([1e-12, 2e-12]), np.array([1.0, 1.0]), 1.0, np.zeros(3))
     solution = solver.solve(position, np.tile([0.0, 0.0, 0.0, 1.0], (2, 1)))
     coulomb = 1e-12 * 2e-12 / (4 * np.pi * 8.8541878128e-12 * 1e-6)
     assert solver.bodies.coarse_count == 0

@@ -15,8 +15,13 @@ from edem_cli.config import validate_case
 from edem_cli.errors import CaseError
 from edem_cli.kernels.quaternion import rotation_matrices
 
-GLASS = {"name": "glass", "density": 2500.0, "youngs_modulus": 1e7, "poisson_ratio": 0.25,
-         "permittivity": 5.0}
+GLASS = {
+    "name": "glass",
+    "density": 2500.0,
+    "youngs_modulus": 1e7,
+    "poisson_ratio": 0.25,
+    "permittivity": 5.0,
+}
 
 
 def make_case(**sections):
@@ -26,11 +31,15 @@ def make_case(**sections):
 
 
 def population(**overrides):
-    pop = {"count": 200, "material": "glass",
-           "region": {"min": [0.0, 0.0, 0.0], "max": [0.05, 0.05, 0.05]},
-           "radius": {"distribution": "uniform", "min": 4e-4, "max": 6e-4},
-           "aspect_ratio": {"distribution": "uniform", "min": 1.0, "max": 3.0},
-           "flatness": {"distribution": "uniform", "min": 1.0, "max": 2.0}, "seed": 7}
+    pop = {
+        "count": 200,
+        "material": "glass",
+        "region": {"min": [0.0, 0.0, 0.0], "max": [0.05, 0.05, 0.05]},
+        "radius": {"distribution": "uniform", "min": 4e-4, "max": 6e-4},
+        "aspect_ratio": {"distribution": "uniform", "min": 1.0, "max": 3.0},
+        "flatness": {"distribution": "uniform", "min": 1.0, "max": 2.0},
+        "seed": 7,
+    }
     pop.update(overrides)
     return pop
 
@@ -48,8 +57,9 @@ def passive(q):
 
 def test_population_constant_shape_rule():
     r, s, f = 5e-4, 2.5, 1.6
-    state, _ = build(make_case(population=[population(radius=r, aspect_ratio=s, flatness=f,
-                                                      count=50)]))
+    state, _ = build(
+        make_case(population=[population(radius=r, aspect_ratio=s, flatness=f, count=50)])
+    )
     a, b, c = state.semi_axes.T
     np.testing.assert_allclose(a * b * c, r**3, rtol=1e-13)
     np.testing.assert_allclose(a / b, s, rtol=1e-13)
@@ -74,8 +84,11 @@ def test_population_mass_and_inertia_follow_the_shape():
     a, b, c = state.semi_axes.T
     m = 4 / 3 * math.pi * a * b * c * 2500.0
     np.testing.assert_allclose(state.mass, m, rtol=1e-13)
-    np.testing.assert_allclose(state.inertia, np.column_stack(
-        (m * (b**2 + c**2) / 5, m * (c**2 + a**2) / 5, m * (a**2 + b**2) / 5)), rtol=1e-13)
+    np.testing.assert_allclose(
+        state.inertia,
+        np.column_stack((m * (b**2 + c**2) / 5, m * (c**2 + a**2) / 5, m * (a**2 + b**2) / 5)),
+        rtol=1e-13,
+    )
 
 
 def test_population_particles_inside_region_and_apart():
@@ -139,8 +152,14 @@ def test_random_rotation_check_rejects_a_biased_sampler():
 
 
 def test_population_random_orientations_are_uniform():
-    pop = population(count=4000, radius=2e-4, aspect_ratio=2.0, flatness=1.0,
-                     region={"min": [0, 0, 0], "max": [0.1, 0.1, 0.1]}, seed=3)
+    pop = population(
+        count=4000,
+        radius=2e-4,
+        aspect_ratio=2.0,
+        flatness=1.0,
+        region={"min": [0, 0, 0], "max": [0.1, 0.1, 0.1]},
+        seed=3,
+    )
     state, _ = build(make_case(population=[pop]))
     _check_uniform_rotations(state.quaternion)
 
@@ -167,8 +186,9 @@ def test_same_seed_gives_identical_state_different_seed_differs():
 
 
 def test_two_populations_do_not_overlap_each_other_or_explicit_particles():
-    explicit = [{"material": "glass", "semi_axes": [3e-3, 3e-3, 3e-3],
-                 "position": [0.025, 0.025, 0.025]}]
+    explicit = [
+        {"material": "glass", "semi_axes": [3e-3, 3e-3, 3e-3], "position": [0.025, 0.025, 0.025]}
+    ]
     pops = [population(count=150, seed=1), population(count=150, seed=2)]
     state, _ = build(make_case(particle=explicit, population=pops))
     bounding = state.semi_axes.max(axis=1)
@@ -185,13 +205,26 @@ def test_two_populations_do_not_overlap_each_other_or_explicit_particles():
 def test_explicit_particle_frames_and_rates():
     w_in = [30.0, 1.0, 0.5]
     particles = [
-        {"material": "glass", "semi_axes": [1.5e-3, 1e-3, 5e-4], "position": [0, 0, 0],
-         "angular_velocity": w_in},
-        {"material": "glass", "semi_axes": [2e-3, 5e-4, 5e-4], "position": [0.01, 0, 0],
-         "euler": [0.3, 1.1, -0.7], "angular_velocity": w_in},
-        {"material": "glass", "semi_axes": [1e-3, 1e-3, 1e-3], "position": [0.02, 0, 0],
-         "orientation": [0.0, 0.0, 2.0 * 0.3826834, 2.0 * 0.9238795],
-         "angular_velocity": w_in},
+        {
+            "material": "glass",
+            "semi_axes": [1.5e-3, 1e-3, 5e-4],
+            "position": [0, 0, 0],
+            "angular_velocity": w_in,
+        },
+        {
+            "material": "glass",
+            "semi_axes": [2e-3, 5e-4, 5e-4],
+            "position": [0.01, 0, 0],
+            "euler": [0.3, 1.1, -0.7],
+            "angular_velocity": w_in,
+        },
+        {
+            "material": "glass",
+            "semi_axes": [1e-3, 1e-3, 1e-3],
+            "position": [0.02, 0, 0],
+            "orientation": [0.0, 0.0, 2.0 * 0.3826834, 2.0 * 0.9238795],
+            "angular_velocity": w_in,
+        },
     ]
     state, sim = build(make_case(particle=particles))
     # Quaternions normalised; the euler one is z-x-z passive.
@@ -199,32 +232,33 @@ def test_explicit_particle_frames_and_rates():
     phi, theta, psi = 0.3, 1.1, -0.7
 
     def rz(a):
-        return np.array([[math.cos(a), math.sin(a), 0], [-math.sin(a), math.cos(a), 0],
-                         [0, 0, 1]])
+        return np.array([[math.cos(a), math.sin(a), 0], [-math.sin(a), math.cos(a), 0], [0, 0, 1]])
 
     def rx(a):
-        return np.array([[1, 0, 0], [0, math.cos(a), math.sin(a)],
-                         [0, -math.sin(a), math.cos(a)]])
+        return np.array([[1, 0, 0], [0, math.cos(a), math.sin(a)], [0, -math.sin(a), math.cos(a)]])
 
-    np.testing.assert_allclose(passive(state.quaternion[1]), rz(psi) @ rx(theta) @ rz(phi),
-                               atol=1e-14)
+    np.testing.assert_allclose(
+        passive(state.quaternion[1]), rz(psi) @ rx(theta) @ rz(phi), atol=1e-14
+    )
     # 45 degrees about z: the particle's x axis points along (1, 1, 0)/sqrt(2) inertially.
-    np.testing.assert_allclose(passive(state.quaternion[2])[0],
-                               [math.sqrt(0.5), math.sqrt(0.5), 0.0], atol=1e-7)
+    np.testing.assert_allclose(
+        passive(state.quaternion[2])[0], [math.sqrt(0.5), math.sqrt(0.5), 0.0], atol=1e-7
+    )
     # Angular velocity is given in the inertial frame: Omega = R omega_in.
     for k in range(3):
-        np.testing.assert_allclose(state.omega_body[k], passive(state.quaternion[k]) @ w_in,
-                                   atol=1e-13)
-    np.testing.assert_allclose(state.angular_velocity_inertial(), np.tile(w_in, (3, 1)),
-                               atol=1e-13)
+        np.testing.assert_allclose(
+            state.omega_body[k], passive(state.quaternion[k]) @ w_in, atol=1e-13
+        )
+    np.testing.assert_allclose(state.angular_velocity_inertial(), np.tile(w_in, (3, 1)), atol=1e-13)
     assert sim.dt == 1e-5 and sim.steps == 10
 
 
 def test_auto_dt_is_a_twentieth_of_the_smallest_rayleigh_time():
-    particles = [{"material": "glass", "semi_axes": [1.5e-3, 1e-3, 5e-4], "position": [0, 0, 0]},
-                 {"material": "glass", "semi_axes": [2e-3, 2e-3, 2e-3],
-                  "position": [0.01, 0, 0]}]
-    state, sim = build(make_case(particle=particles, time={"dt": "auto", "duration": 1e-3}))
+    particles = [
+        {"material": "glass", "semi_axes": [1.5e-3, 1e-3, 5e-4], "position": [0, 0, 0]},
+        {"material": "glass", "semi_axes": [2e-3, 2e-3, 2e-3], "position": [0.01, 0, 0]},
+    ]
+    _, sim = build(make_case(particle=particles, time={"dt": "auto", "duration": 1e-3}))
     shear = 1e7 / (2 * 1.25)
     t_r = math.pi * 5e-4 * math.sqrt(2500.0 / shear) / (0.1631 * 0.25 + 0.8766)
     assert sim.dt == pytest.approx(t_r / 20, rel=1e-13)
@@ -232,9 +266,16 @@ def test_auto_dt_is_a_twentieth_of_the_smallest_rayleigh_time():
 
 
 def test_state_energies_closed_form():
-    particles = [{"material": "glass", "semi_axes": [3e-3, 2e-3, 1e-3], "position": [0, 0, 1.0],
-                  "velocity": [1.0, 2.0, 2.0], "euler": [0.4, 0.9, 2.0],
-                  "angular_velocity": [3.0, -1.0, 2.0]}]
+    particles = [
+        {
+            "material": "glass",
+            "semi_axes": [3e-3, 2e-3, 1e-3],
+            "position": [0, 0, 1.0],
+            "velocity": [1.0, 2.0, 2.0],
+            "euler": [0.4, 0.9, 2.0],
+            "angular_velocity": [3.0, -1.0, 2.0],
+        }
+    ]
     state, _ = build(make_case(particle=particles))
     m = derived.ellipsoid_mass(np.array([[3e-3, 2e-3, 1e-3]]), np.array([2500.0]))[0]
     assert state.kinetic_energy_translational() == pytest.approx(0.5 * m * 9.0, rel=1e-14)
@@ -242,7 +283,7 @@ def test_state_energies_closed_form():
     r = rotation_matrices(state.quaternion)[0]
     inertia_in = r.T @ np.diag(state.inertia[0]) @ r
     w = np.array([3.0, -1.0, 2.0])
-    assert state.kinetic_energy_rotational() == pytest.approx(0.5 * w @ inertia_in @ w,
-                                                              rel=1e-12)
+    assert state.kinetic_energy_rotational() == pytest.approx(0.5 * w @ inertia_in @ w, rel=1e-12)
     assert state.gravitational_energy(np.array([0.0, 0.0, -9.81])) == pytest.approx(
-        m * 9.81 * 1.0, rel=1e-14)
+        m * 9.81 * 1.0, rel=1e-14
+    )

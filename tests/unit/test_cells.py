@@ -1,5 +1,7 @@
 """Cell-list broad phase (kernels/cells.py) against a brute-force O(N^2) minimum-image search."""
 
+import itertools
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -26,12 +28,17 @@ def cell_pairs(position, radius, pad, box_min, box_length, periodic, parallel=Fa
     assert pairs.ndim == 2 and pairs.shape[1] == 2
     listed = list(map(tuple, pairs.tolist()))
     assert all(i < j for i, j in listed)
-    assert all(a < b for a, b in zip(listed, listed[1:])), "not sorted, or a pair twice"
+    assert all(a < b for a, b in itertools.pairwise(listed)), "not sorted, or a pair twice"
     return listed
 
 
-PERIODIC_FLAGS = [(False, False, False), (True, True, True), (True, False, False),
-                  (False, True, True), (True, False, True)]
+PERIODIC_FLAGS = [
+    (False, False, False),
+    (True, True, True),
+    (True, False, False),
+    (False, True, True),
+    (True, False, True),
+]
 
 
 @pytest.mark.parametrize("periodic", PERIODIC_FLAGS)
@@ -83,9 +90,12 @@ def test_sphere_pairs_narrow_periodic_box(periodic, seed):
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.integers(0, 40), st.integers(0, 10**6),
-       st.tuples(st.booleans(), st.booleans(), st.booleans()),
-       st.floats(0.0, 0.2))
+@given(
+    st.integers(0, 40),
+    st.integers(0, 10**6),
+    st.tuples(st.booleans(), st.booleans(), st.booleans()),
+    st.floats(0.0, 0.2),
+)
 def test_sphere_pairs_hypothesis(n, seed, periodic, pad):
     rng = np.random.default_rng(seed)
     box_min = rng.normal(size=3)
@@ -120,8 +130,9 @@ def test_sphere_pairs_no_duplicates_when_periodic_axis_is_coarsened():
     r = 0.5
     box_length = np.array([3.5, 1.0, 1.0])
     periodic = np.array([True, False, False])
-    position = np.column_stack([rng.uniform(0, 3.5, n), rng.uniform(0, 30, n),
-                                rng.uniform(0, 30, n)])
+    position = np.column_stack(
+        [rng.uniform(0, 3.5, n), rng.uniform(0, 30, n), rng.uniform(0, 30, n)]
+    )
     position[:20, 1:] = rng.uniform(0, 2, (20, 2))  # a cluster, so that pairs exist
     radius = np.full(n, r)
     pairs = sphere_pairs(position, radius, 0.0, np.zeros(3), box_length, periodic)
@@ -148,8 +159,9 @@ def test_sphere_pairs_no_duplicates_all_periodic_elongated_box():
     assert len(listed) == len(set(listed)), "duplicate pairs"  # ... but some of them twice
 
 
-@pytest.mark.parametrize("periodic", [(True, True, True), (False, False, False),
-                                      (True, False, True)])
+@pytest.mark.parametrize(
+    "periodic", [(True, True, True), (False, False, False), (True, False, True)]
+)
 def test_sphere_pairs_parallel_equals_serial_and_brute_force(periodic):
     """Enough particles for the parallel scan of the pipeline (which runs it from 512), in
     a dense packing like a pour's: the same array on all threads as on one."""
@@ -170,6 +182,7 @@ def test_sphere_pairs_parallel_equals_serial_and_brute_force(periodic):
 def test_minimum_image():
     box = np.array([2.0, 3.0, 4.0])
     d = np.array([1.9, -2.0, 3.0])
-    np.testing.assert_allclose(minimum_image(d, box, np.array([True, True, False])),
-                               [-0.1, 1.0, 3.0], atol=1e-15)
+    np.testing.assert_allclose(
+        minimum_image(d, box, np.array([True, True, False])), [-0.1, 1.0, 3.0], atol=1e-15
+    )
     np.testing.assert_allclose(minimum_image(d, box, np.array([False, False, False])), d)

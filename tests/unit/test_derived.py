@@ -13,17 +13,21 @@ from edem_cli import derived
 def test_ellipsoid_mass_closed_form():
     semi = np.array([[3e-3, 2e-3, 1e-3], [1e-3, 1e-3, 1e-3], [5e-4, 2e-4, 1e-4]])
     rho = np.array([2500.0, 1000.0, 7800.0])
-    expected = [4 / 3 * math.pi * 3e-3 * 2e-3 * 1e-3 * 2500.0,
-                4 / 3 * math.pi * 1e-9 * 1000.0,
-                4 / 3 * math.pi * 5e-4 * 2e-4 * 1e-4 * 7800.0]
+    expected = [
+        4 / 3 * math.pi * 3e-3 * 2e-3 * 1e-3 * 2500.0,
+        4 / 3 * math.pi * 1e-9 * 1000.0,
+        4 / 3 * math.pi * 5e-4 * 2e-4 * 1e-4 * 7800.0,
+    ]
     np.testing.assert_allclose(derived.ellipsoid_mass(semi, rho), expected, rtol=1e-14)
 
 
 def test_ellipsoid_inertia_closed_form():
     semi = np.array([[3.0, 2.0, 1.0], [1.0, 4.0, 2.0]])
     mass = np.array([2.0, 0.5])
-    expected = [[2.0 * (4 + 1) / 5, 2.0 * (1 + 9) / 5, 2.0 * (9 + 4) / 5],
-                [0.5 * (16 + 4) / 5, 0.5 * (4 + 1) / 5, 0.5 * (1 + 16) / 5]]
+    expected = [
+        [2.0 * (4 + 1) / 5, 2.0 * (1 + 9) / 5, 2.0 * (9 + 4) / 5],
+        [0.5 * (16 + 4) / 5, 0.5 * (4 + 1) / 5, 0.5 * (1 + 16) / 5],
+    ]
     np.testing.assert_allclose(derived.ellipsoid_inertia(semi, mass), expected, rtol=1e-14)
 
 
@@ -32,8 +36,9 @@ def test_sphere_inertia_is_two_fifths_m_r_squared():
     semi = np.repeat(r[:, None], 3, axis=1)
     mass = derived.ellipsoid_mass(semi, np.full(3, 2500.0))
     inertia = derived.ellipsoid_inertia(semi, mass)
-    np.testing.assert_allclose(inertia, np.repeat((0.4 * mass * r**2)[:, None], 3, axis=1),
-                               rtol=1e-14)
+    np.testing.assert_allclose(
+        inertia, np.repeat((0.4 * mass * r**2)[:, None], 3, axis=1), rtol=1e-14
+    )
 
 
 def test_mass_and_inertia_by_monte_carlo_integration():
@@ -47,8 +52,7 @@ def test_mass_and_inertia_by_monte_carlo_integration():
     weight = rho * box_volume / len(pts)
     x, y, z = pts[inside].T
     mc_mass = weight * inside.sum()
-    mc_inertia = weight * np.array([(y**2 + z**2).sum(), (z**2 + x**2).sum(),
-                                    (x**2 + y**2).sum()])
+    mc_inertia = weight * np.array([(y**2 + z**2).sum(), (z**2 + x**2).sum(), (x**2 + y**2).sum()])
     semi = np.array([[a, b, c]])
     mass = derived.ellipsoid_mass(semi, np.array([rho]))
     np.testing.assert_allclose(mass, [mc_mass], rtol=3e-3)
@@ -60,18 +64,27 @@ def _rayleigh_reference(r, rho, e, nu):
     return math.pi * r * math.sqrt(rho / g) / (0.1631 * nu + 0.8766)
 
 
-@pytest.mark.parametrize("r, rho, e, nu", [(1e-3, 2500.0, 1e7, 0.25), (5e-4, 7800.0, 2e11, 0.3),
-                                           (2e-2, 1000.0, 1e6, 0.0), (1e-6, 3000.0, 7e10, 0.49)])
+@pytest.mark.parametrize(
+    "r, rho, e, nu",
+    [
+        (1e-3, 2500.0, 1e7, 0.25),
+        (5e-4, 7800.0, 2e11, 0.3),
+        (2e-2, 1000.0, 1e6, 0.0),
+        (1e-6, 3000.0, 7e10, 0.49),
+    ],
+)
 def test_rayleigh_time_formula(r, rho, e, nu):
     assert derived.rayleigh_time(r, rho, e, nu) == pytest.approx(
-        _rayleigh_reference(r, rho, e, nu), rel=1e-14)
+        _rayleigh_reference(r, rho, e, nu), rel=1e-14
+    )
 
 
 def test_rayleigh_time_known_value():
     # Glass, R = 1 mm, rho = 2500, E = 1e7, nu = 0.25: G = 4e6 Pa,
     # T = pi 1e-3 sqrt(2500 / 4e6) / (0.040775 + 0.8766) = 8.5644e-5 s.
     assert derived.rayleigh_time(1e-3, 2500.0, 1e7, 0.25) == pytest.approx(
-        math.pi * 1e-3 * 0.025 / 0.917375, rel=1e-12)
+        math.pi * 1e-3 * 0.025 / 0.917375, rel=1e-12
+    )
 
 
 def test_safe_time_step_uses_smallest_semi_axis_and_fraction():
@@ -95,9 +108,17 @@ def test_step_count_exact_multiple_of_dt(n, dt):
     assert derived.step_count(None, duration, dt) == n
 
 
-@pytest.mark.parametrize("duration, dt, n", [(0.01, 1e-5, 1000), (0.3, 0.1, 3), (0.7, 0.1, 7),
-                                             (1.0, 1e-6, 10**6), (0.0, 1e-4, 0),
-                                             (2.5e-3, 2.5e-6, 1000)])
+@pytest.mark.parametrize(
+    "duration, dt, n",
+    [
+        (0.01, 1e-5, 1000),
+        (0.3, 0.1, 3),
+        (0.7, 0.1, 7),
+        (1.0, 1e-6, 10**6),
+        (0.0, 1e-4, 0),
+        (2.5e-3, 2.5e-6, 1000),
+    ],
+)
 def test_step_count_decimal_multiples(duration, dt, n):
     assert derived.step_count(None, duration, dt) == n
 
@@ -136,25 +157,36 @@ def _hertz_contact_time_by_ode(m_star, r_star, e_star, v0):
 
     back_to_zero.terminal, back_to_zero.direction = True, -1
     scale = 2.868 * (m_star**2 / (r_star * e_star**2 * v0)) ** 0.2
-    sol = solve_ivp(rhs, (0.0, 10 * scale), [0.0, v0], events=back_to_zero, rtol=1e-11,
-                    atol=1e-18, max_step=scale / 200)
+    sol = solve_ivp(
+        rhs,
+        (0.0, 10 * scale),
+        [0.0, v0],
+        events=back_to_zero,
+        rtol=1e-11,
+        atol=1e-18,
+        max_step=scale / 200,
+    )
     return float(sol.t_events[0][0])
 
 
-@pytest.mark.parametrize("m_star, r_star, e_star, v0", [(1.6e-5, 5e-4, 5.3e6, 1.0),
-                                                        (2e-3, 2e-3, 7e10, 0.1),
-                                                        (1e-7, 1e-4, 1e8, 10.0)])
+@pytest.mark.parametrize(
+    "m_star, r_star, e_star, v0",
+    [(1.6e-5, 5e-4, 5.3e6, 1.0), (2e-3, 2e-3, 7e10, 0.1), (1e-7, 1e-4, 1e8, 10.0)],
+)
 def test_hertz_contact_time_against_ode(m_star, r_star, e_star, v0):
     assert derived.hertz_contact_time(m_star, r_star, e_star, v0) == pytest.approx(
-        _hertz_contact_time_by_ode(m_star, r_star, e_star, v0), rel=2e-3)
+        _hertz_contact_time_by_ode(m_star, r_star, e_star, v0), rel=2e-3
+    )
 
 
 def _mean_curvature_brute_force(a, b, c, n=401):
     """Mean curvature of x^2/a^2 + y^2/b^2 + z^2/c^2 = 1 over a surface grid, from the
     level-set formula H = (|g|^2 tr(Hs) - g^T Hs g) / (2 |g|^3), g = grad F, Hs = Hess F."""
-    t, p = np.meshgrid(np.linspace(0, math.pi, n),
-                       np.linspace(0, 2 * math.pi, 2 * (n - 1), endpoint=False),
-                       indexing="ij")
+    t, p = np.meshgrid(
+        np.linspace(0, math.pi, n),
+        np.linspace(0, 2 * math.pi, 2 * (n - 1), endpoint=False),
+        indexing="ij",
+    )
     x, y, z = a * np.sin(t) * np.cos(p), b * np.sin(t) * np.sin(p), c * np.cos(t)
     d = np.array([2 / a**2, 2 / b**2, 2 / c**2])
     g = np.stack((d[0] * x, d[1] * y, d[2] * z))
@@ -163,8 +195,9 @@ def _mean_curvature_brute_force(a, b, c, n=401):
     return (g2 * d.sum() - ghg) / (2 * g2**1.5)
 
 
-@pytest.mark.parametrize("semi", [(3.0, 2.0, 1.0), (1.0, 1.0, 1.0), (2.0, 0.5, 0.5),
-                                  (1.0, 3.0, 2.0), (0.5, 0.5, 2.0)])
+@pytest.mark.parametrize(
+    "semi", [(3.0, 2.0, 1.0), (1.0, 1.0, 1.0), (2.0, 0.5, 0.5), (1.0, 3.0, 2.0), (0.5, 0.5, 2.0)]
+)
 def test_smallest_mean_curvature_against_surface_sampling(semi):
     h = _mean_curvature_brute_force(*semi)
     got = derived.smallest_mean_curvature(np.array([semi]))[0]

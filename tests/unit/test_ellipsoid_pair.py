@@ -4,10 +4,17 @@ import numpy as np
 import pytest
 from numba import njit
 
-from edem_cli.kernels.ellipsoid_pair import (OVERLAPPING, PATHOLOGICAL, SEPARATED,
-                                             _scaled_quadric, _scaled_quadric_spheroid,
-                                             deepest_point, mean_curvature, pair_contact,
-                                             symmetry_axis)
+from edem_cli.kernels.ellipsoid_pair import (
+    OVERLAPPING,
+    PATHOLOGICAL,
+    SEPARATED,
+    _scaled_quadric,
+    _scaled_quadric_spheroid,
+    deepest_point,
+    mean_curvature,
+    pair_contact,
+    symmetry_axis,
+)
 from edem_cli.kernels.overlap import contact_function
 from edem_cli.kernels.quaternion import rotation_matrix, rotation_rows
 
@@ -90,8 +97,13 @@ def _min_p2_on_surface(s1, r1, s2, r2, d, n_theta, n_phi, levels):
 
 
 def _surface_point(s, theta, phi):
-    return np.array([s[0] * np.sin(theta) * np.cos(phi), s[1] * np.sin(theta) * np.sin(phi),
-                     s[2] * np.cos(theta)])
+    return np.array(
+        [
+            s[0] * np.sin(theta) * np.cos(phi),
+            s[1] * np.sin(theta) * np.sin(phi),
+            s[2] * np.cos(theta),
+        ]
+    )
 
 
 def _brute_force_deepest(s1, q1, s2, q2, d):
@@ -103,9 +115,14 @@ def _brute_force_deepest(s1, q1, s2, q2, d):
 
 def test_spheres_closed_form():
     status, delta, n, mid, h1, h2, _, _ = pair_contact(
-        np.array([0, 0, 0, 1.0]), np.array([1.0, 1, 1]), np.array([0.3, 0.1, 0, 0.95]) /
-        np.linalg.norm([0.3, 0.1, 0, 0.95]), np.array([2.0, 2, 2]), np.array([0, 2.9, 0.0]),
-        0.0, 0.0)
+        np.array([0, 0, 0, 1.0]),
+        np.array([1.0, 1, 1]),
+        np.array([0.3, 0.1, 0, 0.95]) / np.linalg.norm([0.3, 0.1, 0, 0.95]),
+        np.array([2.0, 2, 2]),
+        np.array([0, 2.9, 0.0]),
+        0.0,
+        0.0,
+    )
     assert status == OVERLAPPING
     assert delta == pytest.approx(0.1, rel=1e-13)
     assert np.allclose(n, [0, 1, 0], atol=1e-14)
@@ -115,8 +132,9 @@ def test_spheres_closed_form():
 
 def test_centre_inside_is_pathological():
     one = np.array([0, 0, 0, 1.0])
-    status = pair_contact(one, np.array([2.0, 1, 1]), one, np.array([1.0, 1, 1]),
-                          np.array([0.5, 0, 0]), 0.0, 0.0)[0]
+    status = pair_contact(
+        one, np.array([2.0, 1, 1]), one, np.array([1.0, 1, 1]), np.array([0.5, 0, 0]), 0.0, 0.0
+    )[0]
     assert status == PATHOLOGICAL
 
 
@@ -144,8 +162,9 @@ def test_contact_points_match_brute_force_minimisation():
         status = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)[0]
         if status != OVERLAPPING:
             continue
-        offset, _, _, _, p2_value, _ = deepest_point(rotation_rows(q1), s1, rotation_rows(q2),
-                                                     s2, d, 0.0)
+        offset, _, _, _, p2_value, _ = deepest_point(
+            rotation_rows(q1), s1, rotation_rows(q2), s2, d, 0.0
+        )
         reference, reference_value = _brute_force_deepest(s1, q1, s2, q2, d)
         scale = max(s1.max(), s2.max())
         assert np.linalg.norm(np.array(offset) - reference) / scale < 1e-6
@@ -174,8 +193,9 @@ def test_separation_test_agrees_with_dense_sampling_on_10000_pairs():
     rng = np.random.default_rng(5)
     disagreements, near_touching = 0, 0
     for k in range(10000):
-        s1, q1, s2, q2, d = _random_pair(rng, (0.3, 1.0), (1e-3, 1e-2) if k % 3 == 0 else None,
-                                         spheroids=k % 2 == 1)
+        s1, q1, s2, q2, d = _random_pair(
+            rng, (0.3, 1.0), (1e-3, 1e-2) if k % 3 == 0 else None, spheroids=k % 2 == 1
+        )
         near_touching += k % 3 == 0
         status = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)[0]
         r1, r2 = rotation_matrix(q1), rotation_matrix(q2)
@@ -210,8 +230,9 @@ def test_warm_started_separation_certificate_agrees_with_cold_solves():
     rng = np.random.default_rng(17)
     certified = 0
     for k in range(3000):
-        s1, q1, s2, q2, d = _random_pair(rng, (0.5, 1.1), (1e-6, 1e-3) if k % 3 == 0 else None,
-                                         spheroids=k % 2 == 1)
+        s1, q1, s2, q2, d = _random_pair(
+            rng, (0.5, 1.1), (1e-6, 1e-3) if k % 3 == 0 else None, spheroids=k % 2 == 1
+        )
         earlier = d + rng.normal(size=3) * 0.02 * s1.max()
         _, _, _, _, _, _, tau1, tau2 = pair_contact(q1, s1, q2, s2, earlier, 0.0, 0.0)
         cold = pair_contact(q1, s1, q2, s2, d, 0.0, 0.0)
@@ -244,9 +265,12 @@ def test_scaled_quadric_of_a_spheroid_matches_the_matrix_form():
         rows1, rows2 = rotation_rows(q1), rotation_rows(q2)
         axis = symmetry_axis(tuple(s2))
         assert axis >= 0
-        built = [_scaled_quadric_spheroid(rows1, tuple(s1), rows2, tuple(1.0 / s2), axis,
-                                          tuple(d), tuple(r1 @ d)),
-                 _scaled_quadric(rows1, tuple(s1), rows2, tuple(1.0 / s2), tuple(d))]
+        built = [
+            _scaled_quadric_spheroid(
+                rows1, tuple(s1), rows2, tuple(1.0 / s2), axis, tuple(d), tuple(r1 @ d)
+            ),
+            _scaled_quadric(rows1, tuple(s1), rows2, tuple(1.0 / s2), tuple(d)),
+        ]
         for a, u, w in built:
             a_matrix = np.array([[a[0], a[1], a[2]], [a[1], a[3], a[4]], [a[2], a[4], a[5]]])
             scale = np.abs(a_ref).max()

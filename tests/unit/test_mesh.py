@@ -12,7 +12,7 @@ from scipy import integrate
 from edem_cli import mesh
 from edem_cli.mesh import distmesh
 
-TABLE_1 = [956, 1564, 2204, 2812, 3516, 4092, 4732, 5340]   # draft Table 1, b = c = 1, a = 1..8
+TABLE_1 = [956, 1564, 2204, 2812, 3516, 4092, 4732, 5340]  # draft Table 1, b = c = 1, a = 1..8
 
 
 def on_surface_residual(points, semi):
@@ -59,28 +59,31 @@ def any_mesh(request):
 
 # --- closed forms -------------------------------------------------------------------------
 
+
 def test_surface_area_closed_forms():
     r = 0.7
     assert mesh.ellipsoid_surface_area([r, r, r]) == pytest.approx(4 * math.pi * r**2, rel=1e-14)
-    a, b = 3.0, 1.2                                   # prolate x^2/a^2 + (y^2 + z^2)/b^2 = 1
+    a, b = 3.0, 1.2  # prolate x^2/a^2 + (y^2 + z^2)/b^2 = 1
     e = math.sqrt(1 - b**2 / a**2)
     prolate = 2 * math.pi * b**2 * (1 + a / (b * e) * math.asin(e))
     assert mesh.ellipsoid_surface_area([b, a, b]) == pytest.approx(prolate, rel=1e-13)
-    a, c = 2.0, 0.3                                   # oblate (x^2 + y^2)/a^2 + z^2/c^2 = 1
+    a, c = 2.0, 0.3  # oblate (x^2 + y^2)/a^2 + z^2/c^2 = 1
     e = math.sqrt(1 - c**2 / a**2)
     oblate = 2 * math.pi * a**2 * (1 + (1 - e**2) / e * math.atanh(e))
     assert mesh.ellipsoid_surface_area([a, a, c]) == pytest.approx(oblate, rel=1e-13)
     assert mesh.ellipsoid_surface_area([5e-3, 5e-3, 7.5e-4]) == pytest.approx(
-        oblate * 2.5e-3**2, rel=1e-13)
+        oblate * 2.5e-3**2, rel=1e-13
+    )
 
 
 def test_surface_area_triaxial_by_quadrature():
     a, b, c = 3.0, 2.0, 1.0
 
-    def density(t, f):   # |r_t x r_f| for (a sin t cos f, b sin t sin f, c cos t)
+    def density(t, f):  # |r_t x r_f| for (a sin t cos f, b sin t sin f, c cos t)
         st, ct = math.sin(t), math.cos(t)
-        return st * math.sqrt((b * c * st * math.cos(f)) ** 2 + (a * c * st * math.sin(f)) ** 2
-                              + (a * b * ct) ** 2)
+        return st * math.sqrt(
+            (b * c * st * math.cos(f)) ** 2 + (a * c * st * math.sin(f)) ** 2 + (a * b * ct) ** 2
+        )
 
     area, _ = integrate.dblquad(density, 0, 2 * math.pi, 0, math.pi, epsabs=0, epsrel=1e-12)
     assert mesh.ellipsoid_surface_area([a, b, c]) == pytest.approx(area, rel=1e-10)
@@ -93,7 +96,7 @@ def test_projection_lands_on_the_surface():
     points = points[np.linalg.norm(points, axis=1) > 0.1]
     on = mesh.project_to_ellipsoid(points, semi)
     assert np.max(on_surface_residual(on, semi)) < 2e-14
-    np.testing.assert_array_equal(mesh.project_to_ellipsoid(on, semi), on)   # already there
+    np.testing.assert_array_equal(mesh.project_to_ellipsoid(on, semi), on)  # already there
     # A point a small distance eps off the surface along the normal comes back to within eps^2.
     n = on / semi**2
     n /= np.linalg.norm(n, axis=1)[:, None]
@@ -108,17 +111,25 @@ def test_mean_curvature_closed_forms():
     rng = np.random.default_rng(1)
     p = mesh.project_to_ellipsoid(rng.normal(size=(20, 3)), [r, r, r])
     np.testing.assert_allclose(mesh.ellipsoid_mean_curvature(p, [r, r, r]), 1 / r, rtol=1e-14)
-    for a, b in [(3.0, 1.0), (0.5, 2.0)]:            # x^2/a^2 + (y^2 + z^2)/b^2 = 1
+    for a, b in [(3.0, 1.0), (0.5, 2.0)]:  # x^2/a^2 + (y^2 + z^2)/b^2 = 1
         pole, equator = [[a, 0, 0]], [[0, b, 0]]
         assert mesh.ellipsoid_mean_curvature(pole, [a, b, b])[0] == pytest.approx(
-            a / b**2, rel=1e-14)                      # both principal curvatures a/b^2
+            a / b**2, rel=1e-14
+        )  # both principal curvatures a/b^2
         assert mesh.ellipsoid_mean_curvature(equator, [a, b, b])[0] == pytest.approx(
-            (1 / b + b / a**2) / 2, rel=1e-14)        # principal curvatures 1/b and b/a^2
+            (1 / b + b / a**2) / 2, rel=1e-14
+        )  # principal curvatures 1/b and b/a^2
     a, b, c = 3.0, 2.0, 1.0
     vertices = [[a, 0, 0], [0, b, 0], [0, 0, c]]
-    np.testing.assert_allclose(mesh.ellipsoid_mean_curvature(vertices, [a, b, c]),
-                               [a * (1 / b**2 + 1 / c**2) / 2, b * (1 / a**2 + 1 / c**2) / 2,
-                                c * (1 / a**2 + 1 / b**2) / 2], rtol=1e-14)
+    np.testing.assert_allclose(
+        mesh.ellipsoid_mean_curvature(vertices, [a, b, c]),
+        [
+            a * (1 / b**2 + 1 / c**2) / 2,
+            b * (1 / a**2 + 1 / c**2) / 2,
+            c * (1 / a**2 + 1 / b**2) / 2,
+        ],
+        rtol=1e-14,
+    )
 
 
 def test_mean_curvature_is_half_the_divergence_of_the_normal():
@@ -132,22 +143,26 @@ def test_mean_curvature_is_half_the_divergence_of_the_normal():
         return g / np.linalg.norm(g, axis=-1)[..., None]
 
     step = 1e-5
-    div = sum((normal(p + step * e)[:, k] - normal(p - step * e)[:, k]) / (2 * step)
-              for k, e in enumerate(np.eye(3)))
+    div = sum(
+        (normal(p + step * e)[:, k] - normal(p - step * e)[:, k]) / (2 * step)
+        for k, e in enumerate(np.eye(3))
+    )
     np.testing.assert_allclose(mesh.ellipsoid_mean_curvature(p, semi), div / 2, rtol=1e-7)
 
 
 def test_patch_counts_reproduce_table_1():
     counts = [mesh.target_patch_count([a, 1, 1], 956) for a in range(1, 9)]
-    assert counts == [956, 1594, 2230, 2868, 3506, 4142, 4780, 5418]   # the rule, exactly
+    assert counts == [956, 1594, 2230, 2868, 3506, 4142, 4780, 5418]  # the rule, exactly
     for count, paper in zip(counts, TABLE_1):
-        assert abs(count / paper - 1) < 0.1                             # the brief: within 10%
+        assert abs(count / paper - 1) < 0.1  # the brief: within 10%
     for r in [1e-6, 5e-4, 1.0, 3e3]:
         assert mesh.target_patch_count([r, r, r], 956) == 956
-    assert mesh.target_patch_count([1, 8, 1], 956) == mesh.target_patch_count([8e-3, 1e-3, 1e-3],
-                                                                              956)
-    assert all(mesh.target_patch_count([a, 1.3, 1], n) % 2 == 0 for a in (1, 2.2, 7) for n in
-               (5, 99, 956))
+    assert mesh.target_patch_count([1, 8, 1], 956) == mesh.target_patch_count(
+        [8e-3, 1e-3, 1e-3], 956
+    )
+    assert all(
+        mesh.target_patch_count([a, 1.3, 1], n) % 2 == 0 for a in (1, 2.2, 7) for n in (5, 99, 956)
+    )
     assert mesh.target_patch_count([1, 1, 1], 1) == 4
     with pytest.raises(ValueError, match="patches_per_unit_sphere"):
         mesh.target_patch_count([1, 1, 1], 0)
@@ -156,6 +171,7 @@ def test_patch_counts_reproduce_table_1():
 
 
 # --- the meshes -----------------------------------------------------------------------------
+
 
 def test_mesh_is_a_closed_outward_manifold_on_the_surface(any_mesh):
     m = any_mesh
@@ -166,12 +182,12 @@ def test_mesh_is_a_closed_outward_manifold_on_the_surface(any_mesh):
     half = np.concatenate((m.triangles[:, [0, 1]], m.triangles[:, [1, 2]], m.triangles[:, [2, 0]]))
     key = half[:, 0] * n_vert + half[:, 1]
     reverse = half[:, 1] * n_vert + half[:, 0]
-    assert len(np.unique(key)) == len(key)             # no half-edge twice: oriented, manifold
-    assert np.all(np.isin(reverse, key))               # every edge has exactly two triangles
+    assert len(np.unique(key)) == len(key)  # no half-edge twice: oriented, manifold
+    assert np.all(np.isin(reverse, key))  # every edge has exactly two triangles
     n_edges = len(key) // 2
-    assert n_vert - n_edges + n_tri == 2                # Euler characteristic of a sphere
+    assert n_vert - n_edges + n_tri == 2  # Euler characteristic of a sphere
     assert len(np.unique(m.triangles)) == n_vert
-    assert np.all(np.einsum("ij,ij->i", flat_normals(m), m.normal) > 0)   # counter-clockwise
+    assert np.all(np.einsum("ij,ij->i", flat_normals(m), m.normal) > 0)  # counter-clockwise
 
 
 def test_mesh_quality_sphere(sphere):
@@ -184,11 +200,11 @@ def test_mesh_quality_sphere(sphere):
 def test_mesh_quality_and_speed_prolate(prolate8):
     m, seconds = prolate8
     q = triangle_quality(m)
-    assert q.min() > 0.5 and q.mean() > 0.9            # the hull alone gives min q ~ 0.002
+    assert q.min() > 0.5 and q.mean() > 0.9  # the hull alone gives min q ~ 0.002
     assert seconds < 5.0
     start = time.perf_counter()
     again = mesh.shape_mesh([8e-3, 1e-3, 1e-3])
-    assert time.perf_counter() - start < 0.05          # a memory hit
+    assert time.perf_counter() - start < 0.05  # a memory hit
     np.testing.assert_array_equal(again.vertices, m.vertices)
 
 
@@ -200,16 +216,18 @@ def test_patch_geometry_is_exact(any_mesh):
     assert np.all(m.area > 0)
     assert np.max(on_surface_residual(m.centre, semi)) < 1e-12
     grad = m.centre / semi**2
-    np.testing.assert_allclose(m.normal, grad / np.linalg.norm(grad, axis=1)[:, None],
-                               rtol=0, atol=1e-15)
+    np.testing.assert_allclose(
+        m.normal, grad / np.linalg.norm(grad, axis=1)[:, None], rtol=0, atol=1e-15
+    )
     np.testing.assert_allclose(np.linalg.norm(m.normal, axis=1), 1.0, rtol=1e-15)
     # Divergence theorem: closed surface sum n a = 0 and sum x_k n_k a = volume for each k.
     assert np.linalg.norm((m.normal * m.area[:, None]).sum(axis=0)) / area < 1e-2
     volume = 4 / 3 * math.pi * np.prod(semi)
     moments = np.sum(m.centre * m.normal * m.area[:, None], axis=0)
     np.testing.assert_allclose(moments, volume, rtol=1e-2)
-    np.testing.assert_allclose(m.mean_curvature,
-                               mesh.ellipsoid_mean_curvature(m.centre, semi), rtol=1e-15)
+    np.testing.assert_allclose(
+        m.mean_curvature, mesh.ellipsoid_mean_curvature(m.centre, semi), rtol=1e-15
+    )
     assert np.all(m.mean_curvature > 0)
 
 
@@ -249,6 +267,7 @@ def test_mesh_arrays_are_read_only(sphere):
 
 # --- the disk cache -------------------------------------------------------------------------
 
+
 def _no_relax(*args):
     raise AssertionError("relaxation ran; the cache should have answered")
 
@@ -259,7 +278,7 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
     mesh.clear_memory_cache()
     made = mesh.shape_mesh(semi, n, cache_dir=folder)
     files = list(folder.iterdir())
-    assert [f.suffix for f in files] == [".npz"]        # one file, no temporary left behind
+    assert [f.suffix for f in files] == [".npz"]  # one file, no temporary left behind
     with np.load(files[0]) as data:
         assert int(data["format_version"]) == mesh.FORMAT_VERSION
         np.testing.assert_array_equal(data["semi_axes"], [3.0, 1.0, 1.0])
@@ -269,7 +288,7 @@ def test_disk_cache_round_trip(tmp_path, monkeypatch):
     read = mesh.shape_mesh(semi, n, cache_dir=folder)
     for name in made.__dataclass_fields__:
         assert getattr(made, name).tobytes() == getattr(read, name).tobytes(), name
-    mesh.shape_mesh(semi, n, cache_dir=folder)          # and now from memory
+    mesh.shape_mesh(semi, n, cache_dir=folder)  # and now from memory
 
 
 @pytest.mark.parametrize("damage", ["garbage", "truncated", "old_version", "other_shape"])
@@ -294,11 +313,12 @@ def test_disk_cache_ignores_and_rewrites_bad_files(tmp_path, damage):
     mesh.clear_memory_cache()
     rebuilt = mesh.shape_mesh(semi, n, cache_dir=tmp_path)
     np.testing.assert_array_equal(rebuilt.vertices, made.vertices)
-    assert path.read_bytes() == good                   # rewritten, same bits
+    assert path.read_bytes() == good  # rewritten, same bits
     assert [p.name for p in tmp_path.iterdir()] == [path.name]
 
 
 # --- near-field quadrature ------------------------------------------------------------------
+
 
 def test_refined_patch_points(sphere, triaxial):
     for m in (sphere, triaxial):
@@ -317,8 +337,10 @@ def test_refined_patch_points(sphere, triaxial):
     # On the sphere, int x^2 dS = 4 pi R^4 / 3: refinement cuts the quadrature error.
     r = 0.5e-3
     exact = 4 * math.pi * r**4 / 3
-    error = [abs(np.sum(w * p[..., 0] ** 2) / exact - 1)
-             for p, w in (mesh.refined_patch_points(sphere, k) for k in (0, 2))]
+    error = [
+        abs(np.sum(w * p[..., 0] ** 2) / exact - 1)
+        for p, w in (mesh.refined_patch_points(sphere, k) for k in (0, 2))
+    ]
     assert error[1] < error[0] / 3 and error[1] < 1e-5
     for bad in (-1, 1.5):
         with pytest.raises(ValueError, match="levels"):

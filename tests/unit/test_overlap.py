@@ -74,8 +74,7 @@ def test_inverse_shape_matrix_is_R_T_D2_R():
         d = rng.uniform(0.5, 3.0, 3)
         q = random_quaternion(rng)
         r = passive(q)
-        np.testing.assert_allclose(inverse_shape_matrix(d, q), r.T @ np.diag(d**2) @ r,
-                                   atol=1e-12)
+        np.testing.assert_allclose(inverse_shape_matrix(d, q), r.T @ np.diag(d**2) @ r, atol=1e-12)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -84,15 +83,19 @@ def test_inverse_shape_matrix_is_R_T_D2_R():
 
 
 @settings(max_examples=150, deadline=None)
-@given(st.floats(1e-4, 10.0), st.floats(1e-4, 10.0),
-       st.lists(st.floats(-20.0, 20.0, allow_nan=False), min_size=3, max_size=3))
+@given(
+    st.floats(1e-4, 10.0),
+    st.floats(1e-4, 10.0),
+    st.lists(st.floats(-20.0, 20.0, allow_nan=False), min_size=3, max_size=3),
+)
 def test_sphere_contact_function_closed_form(ra, rb, r):
     r = np.array(r)
     if np.linalg.norm(r) < 1e-6:
         r = np.array([1e-3, 0.0, 0.0])
     rng = np.random.default_rng(1)
-    f = contact_function(np.full(3, ra), random_quaternion(rng), np.full(3, rb),
-                         random_quaternion(rng), r)
+    f = contact_function(
+        np.full(3, ra), random_quaternion(rng), np.full(3, rb), random_quaternion(rng), r
+    )
     expected = (r @ r) / (ra + rb) ** 2
     assert f == pytest.approx(expected, rel=1e-10)
 
@@ -114,7 +117,8 @@ def test_aligned_ellipsoids_along_their_axes_closed_form():
             r = np.zeros(3)
             r[axis] = s
             assert contact_function(d, one, d, one, r) == pytest.approx(
-                (s / (2 * d[axis])) ** 2, rel=1e-10)
+                (s / (2 * d[axis])) ** 2, rel=1e-10
+            )
 
 
 # ---------------------------------------------------------------------------------------------
@@ -144,8 +148,7 @@ def test_contact_function_scales_quadratically_with_separation():
         assert contact_function(da, qa, db, qb, s * r) == pytest.approx(s * s * f, rel=1e-9)
         # Scaling both shapes by mu divides F by mu^2 (same centres).
         mu = rng.uniform(0.2, 5.0)
-        assert contact_function(mu * da, qa, mu * db, qb, r) == pytest.approx(f / mu**2,
-                                                                            rel=1e-9)
+        assert contact_function(mu * da, qa, mu * db, qb, r) == pytest.approx(f / mu**2, rel=1e-9)
 
 
 def test_contact_function_invariant_under_common_rotation():

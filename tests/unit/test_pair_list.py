@@ -41,8 +41,7 @@ def test_carried_over_matches_a_dictionary(seed):
 def test_carried_over_from_and_to_empty_lists():
     empty = np.empty((0, 2), np.int64)
     pairs = np.array([[0, 1], [0, 3], [2, 3]])
-    tau1, tau2, history = carried_over(pairs, empty, np.empty(0), np.empty(0),
-                                       np.empty((0, 3)))
+    tau1, tau2, history = carried_over(pairs, empty, np.empty(0), np.empty(0), np.empty((0, 3)))
     assert not tau1.any() and not tau2.any() and not history.any() and len(tau1) == 3
     tau1, _, history = carried_over(empty, pairs, np.ones(3), np.ones(3), np.ones((3, 3)))
     assert tau1.shape == (0,) and history.shape == (0, 3)
@@ -57,6 +56,7 @@ def test_csr_views_match_numpy_searches(seed):
     assert np.array_equal(start_i, np.searchsorted(pairs[:, 0], np.arange(particles + 1)))
     expected_order = np.argsort(pairs[:, 1], kind="stable")
     assert np.array_equal(order_j, expected_order)
-    assert np.array_equal(start_j, np.searchsorted(pairs[expected_order, 1],
-                                                   np.arange(particles + 1)))
+    assert np.array_equal(
+        start_j, np.searchsorted(pairs[expected_order, 1], np.arange(particles + 1))
+    )
     assert np.array_equal(order_j[slot_j], np.arange(len(pairs)))

@@ -29,8 +29,7 @@ def test_placed_spheres_do_not_overlap_and_lie_inside(seed):
     n = 600
     radius = rng.uniform(0.02, 0.06, n)
     lo, hi = np.array([-1.0, 0.0, 0.5]), np.array([1.0, 0.8, 1.5])
-    position, placed = place_spheres(radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS, 1000,
-                                     seed)
+    position, placed = place_spheres(radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS, 1000, seed)
     assert placed == n
     assert_valid_packing(position, radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS)
 
@@ -43,8 +42,7 @@ def test_placement_is_dense_enough_to_exercise_rejection():
     radius = np.full(n, r)
     side = (n * 4 / 3 * np.pi * r**3 / 0.2) ** (1 / 3)
     lo, hi = np.zeros(3), np.full(3, side)
-    position, placed = place_spheres(radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS, 5000,
-                                     3)
+    position, placed = place_spheres(radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS, 5000, 3)
     assert placed == n
     assert_valid_packing(position, radius, lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS)
 
@@ -54,8 +52,14 @@ def test_placed_spheres_avoid_fixed_spheres_inside_and_around_the_region():
     lo, hi = np.zeros(3), np.ones(3)
     # Fixed spheres inside, straddling the faces and outside near the region, of mixed size
     # (one larger than any placed sphere).
-    fixed_position = np.concatenate([rng.uniform(-0.1, 1.1, (60, 3)), [[0.5, 0.5, 0.5]],
-                                     [[1.05, 0.5, 0.5]], [[-0.2, -0.2, -0.2]]])
+    fixed_position = np.concatenate(
+        [
+            rng.uniform(-0.1, 1.1, (60, 3)),
+            [[0.5, 0.5, 0.5]],
+            [[1.05, 0.5, 0.5]],
+            [[-0.2, -0.2, -0.2]],
+        ]
+    )
     fixed_radius = np.concatenate([rng.uniform(0.02, 0.08, 60), [0.2, 0.1, 0.3]])
     radius = rng.uniform(0.03, 0.05, 400)
     position, placed = place_spheres(radius, lo, hi, fixed_position, fixed_radius, 2000, 5)
@@ -87,14 +91,16 @@ def test_placement_reports_fewer_when_the_region_is_too_small():
     # At most 8 non-overlapping spheres of radius 1/4 in a unit cube (centres in [1/4, 3/4]^3
     # pairwise >= 1/2 apart; the half-size cube holds at most 8 such points).
     assert placed <= 8
-    assert_valid_packing(position[:placed], radius[:placed], lo, hi, NO_FIXED_POSITION,
-                         NO_FIXED_RADIUS)
+    assert_valid_packing(
+        position[:placed], radius[:placed], lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS
+    )
 
 
 def test_placement_sphere_larger_than_region_places_none():
     radius = np.array([0.6, 0.1])
-    position, placed = place_spheres(radius, np.zeros(3), np.ones(3), NO_FIXED_POSITION,
-                                     NO_FIXED_RADIUS, 100, 1)
+    _, placed = place_spheres(
+        radius, np.zeros(3), np.ones(3), NO_FIXED_POSITION, NO_FIXED_RADIUS, 100, 1
+    )
     assert placed == 0
 
 
@@ -104,9 +110,12 @@ def test_placement_positions_are_uniform_in_the_shrunk_region():
 
     r = 0.1
     lo, hi = np.array([0.0, 0.0, 0.0]), np.array([1.0, 2.0, 3.0])
-    centres = np.array([place_spheres(np.array([r]), lo, hi, NO_FIXED_POSITION,
-                                      NO_FIXED_RADIUS, 10, seed)[0][0]
-                        for seed in range(2000)])
+    centres = np.array(
+        [
+            place_spheres(np.array([r]), lo, hi, NO_FIXED_POSITION, NO_FIXED_RADIUS, 10, seed)[0][0]
+            for seed in range(2000)
+        ]
+    )
     for k in range(3):
         p = stats.kstest(centres[:, k], "uniform", args=(lo[k] + r, hi[k] - lo[k] - 2 * r)).pvalue
         assert p > 1e-3

@@ -46,11 +46,13 @@ def passive_from_quaternion(q):
 def draft_eq_2_4(q):
     """Draft eq. 2.4 typed out element by element from the manuscript."""
     e1, e2, e3, eta = q
-    return np.array([
-        [1 - 2 * (e2**2 + e3**2), 2 * (e1 * e2 + e3 * eta), 2 * (e1 * e3 - e2 * eta)],
-        [2 * (e2 * e1 - e3 * eta), 1 - 2 * (e3**2 + e1**2), 2 * (e2 * e3 + e1 * eta)],
-        [2 * (e3 * e1 + e2 * eta), 2 * (e3 * e2 - e1 * eta), 1 - 2 * (e1**2 + e2**2)],
-    ])
+    return np.array(
+        [
+            [1 - 2 * (e2**2 + e3**2), 2 * (e1 * e2 + e3 * eta), 2 * (e1 * e3 - e2 * eta)],
+            [2 * (e2 * e1 - e3 * eta), 1 - 2 * (e3**2 + e1**2), 2 * (e2 * e3 + e1 * eta)],
+            [2 * (e3 * e1 + e2 * eta), 2 * (e3 * e2 - e1 * eta), 1 - 2 * (e1**2 + e2**2)],
+        ]
+    )
 
 
 def rz_passive(a):
@@ -80,12 +82,14 @@ def eq_2_6_matrix(omega):
     """The 4x4 matrix of draft eq. 2.6 typed from the manuscript: dq/dt = W(Omega) q / 2,
     with q ordered (e1, e2, e3, eta)."""
     wx, wy, wz = omega
-    return np.array([
-        [0.0, wz, -wy, wx],    # d e1 = eta wx - e3 wy + e2 wz
-        [-wz, 0.0, wx, wy],    # d e2 = e3 wx + eta wy - e1 wz
-        [wy, -wx, 0.0, wz],    # d e3 = -e2 wx + e1 wy + eta wz
-        [-wx, -wy, -wz, 0.0],  # d eta = -e1 wx - e2 wy - e3 wz
-    ])
+    return np.array(
+        [
+            [0.0, wz, -wy, wx],  # d e1 = eta wx - e3 wy + e2 wz
+            [-wz, 0.0, wx, wy],  # d e2 = e3 wx + eta wy - e1 wz
+            [wy, -wx, 0.0, wz],  # d e3 = -e2 wx + e1 wy + eta wz
+            [-wx, -wy, -wz, 0.0],  # d eta = -e1 wx - e2 wy - e3 wz
+        ]
+    )
 
 
 def rk4_eq_2_6(q, omega, duration, steps):
@@ -150,9 +154,9 @@ def test_rotation_matrix_matches_draft_eq_2_4_and_vector_form(q):
 @given(angles)
 def test_rotation_about_z_is_the_passive_matrix(a):
     q = np.array([0.0, 0.0, math.sin(a / 2), math.cos(a / 2)])
-    expected = np.array([[math.cos(a), math.sin(a), 0.0],
-                         [-math.sin(a), math.cos(a), 0.0],
-                         [0.0, 0.0, 1.0]])
+    expected = np.array(
+        [[math.cos(a), math.sin(a), 0.0], [-math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]]
+    )
     np.testing.assert_allclose(rotation_matrix(q), expected, atol=1e-14)
 
 
@@ -161,8 +165,9 @@ def test_passive_matrix_maps_inertial_vector_into_particle_frame():
     # A vector along inertial +y therefore has particle coordinates (1, 0, 0).
     a = math.pi / 2
     q = np.array([0.0, 0.0, math.sin(a / 2), math.cos(a / 2)])
-    np.testing.assert_allclose(rotation_matrix(q) @ np.array([0.0, 1.0, 0.0]), [1.0, 0.0, 0.0],
-                               atol=1e-15)
+    np.testing.assert_allclose(
+        rotation_matrix(q) @ np.array([0.0, 1.0, 0.0]), [1.0, 0.0, 0.0], atol=1e-15
+    )
 
 
 @SETTINGS
@@ -196,15 +201,15 @@ def test_multiply_matches_scalar_vector_form(p, q):
 @given(unit_quaternions(), unit_quaternions())
 def test_rotation_of_product_composes_in_reverse_order(p, q):
     # Passive matrices: R(p * q) = R(q) R(p).
-    np.testing.assert_allclose(rotation_matrix(multiply(p, q)),
-                               rotation_matrix(q) @ rotation_matrix(p), atol=1e-13)
+    np.testing.assert_allclose(
+        rotation_matrix(multiply(p, q)), rotation_matrix(q) @ rotation_matrix(p), atol=1e-13
+    )
 
 
 @SETTINGS
 @given(unit_quaternions(), unit_quaternions(), unit_quaternions())
 def test_multiply_is_associative(p, q, r):
-    np.testing.assert_allclose(multiply(multiply(p, q), r), multiply(p, multiply(q, r)),
-                               atol=1e-14)
+    np.testing.assert_allclose(multiply(multiply(p, q), r), multiply(p, multiply(q, r)), atol=1e-14)
 
 
 @SETTINGS
@@ -222,7 +227,7 @@ def test_identity_and_conjugate_inverse(q):
 def test_multiply_is_not_commutative():
     i = np.array([1.0, 0.0, 0.0, 0.0])
     j = np.array([0.0, 1.0, 0.0, 0.0])
-    np.testing.assert_allclose(multiply(i, j), [0.0, 0.0, 1.0, 0.0])   # i j = k
+    np.testing.assert_allclose(multiply(i, j), [0.0, 0.0, 1.0, 0.0])  # i j = k
     np.testing.assert_allclose(multiply(j, i), [0.0, 0.0, -1.0, 0.0])  # j i = -k
 
 
@@ -242,10 +247,12 @@ def test_from_euler_is_z_x_z_passive(phi, theta, psi):
 
 def test_from_euler_matches_draft_eq_2_5():
     phi, theta, psi = 0.3, 1.1, -0.7
-    expected = [math.cos((phi - psi) / 2) * math.sin(theta / 2),
-                math.sin((phi - psi) / 2) * math.sin(theta / 2),
-                math.sin((phi + psi) / 2) * math.cos(theta / 2),
-                math.cos((phi + psi) / 2) * math.cos(theta / 2)]
+    expected = [
+        math.cos((phi - psi) / 2) * math.sin(theta / 2),
+        math.sin((phi - psi) / 2) * math.sin(theta / 2),
+        math.sin((phi + psi) / 2) * math.cos(theta / 2),
+        math.cos((phi + psi) / 2) * math.cos(theta / 2),
+    ]
     np.testing.assert_allclose(from_euler(phi, theta, psi), expected, atol=1e-15)
 
 
@@ -321,5 +328,6 @@ def test_rotate_about_body_axis_matches_rk4_of_eq_2_6(axis, angle):
     assert abs(np.linalg.norm(result) - 1.0) < 1e-14
     # And it is a rotation about the particle axis by `angle`: R_new = R_axis(angle) R_old.
     elementary = (rx_passive, ry_passive, rz_passive)[axis]
-    np.testing.assert_allclose(rotation_matrix(result),
-                               elementary(angle) @ rotation_matrix(q), atol=1e-13)
+    np.testing.assert_allclose(
+        rotation_matrix(result), elementary(angle) @ rotation_matrix(q), atol=1e-13
+    )

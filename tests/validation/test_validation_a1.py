@@ -24,7 +24,7 @@ def test_quick_a1_passes(quick):
     for row in result.rows:
         assert row["patches"] == 956
         assert row["rel_error"] <= row["tolerance"], row
-        assert row["computed"] < 0.0 and row["reference"] < 0.0   # attraction, kt > 1
+        assert row["computed"] < 0.0 and row["reference"] < 0.0  # attraction, kt > 1
     for name in ("a1_energy.png", "a1_energy.csv"):
         assert (out / name).stat().st_size > 0
 
