@@ -2,57 +2,23 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 
 from edem_cli import derived
 from edem_cli.config.models import Case, Constant, LogNormal, Normal, Uniform
+from edem_cli.contact_laws import FRICTION_LAWS, NORMAL_LAWS
 from edem_cli.errors import CaseError
 from edem_cli.kernels.cells import sphere_pairs
-from edem_cli.kernels.hertz import SLIDING, SPRING, damping_ratio
-from edem_cli.kernels.overlap import overlapping_pairs, wall_penetration
+from edem_cli.kernels.hertz import damping_ratio
+from edem_cli.kernels.overlap import overlapping_pairs
+from edem_cli.kernels.periodic import minimum_image
 from edem_cli.kernels.placement import place_spheres
 from edem_cli.kernels.quaternion import from_euler, rotation_matrices
+from edem_cli.kernels.walls import wall_penetration
+from edem_cli.simulation import Simulation
 from edem_cli.state import ParticleState
 
 MAX_LISTED_OVERLAPS = 5
-
-
-@dataclass(frozen=True)
-class Simulation:
-    """Fixed parameters of a run, resolved from the case (SI units).
-
-    dt s; steps to reach; gravity (3,) m/s^2; external_field (3,) V/m; walls: point (W, 3) m,
-    unit normal (W, 3), material (W,) index; box_min, box_length (3,) m and periodic (3,) bool
-    (box_length is +inf and periodic all False without a [domain])."""
-
-    case: Case
-    dt: float
-    steps: int
-    safe_dt: float
-    gravity: np.ndarray
-    external_field: np.ndarray
-    wall_point: np.ndarray
-    wall_normal: np.ndarray
-    wall_material: np.ndarray
-    box_min: np.ndarray
-    box_length: np.ndarray
-    periodic: np.ndarray
-    labels: tuple[str, ...]
-    """Where each particle came from: "particle[3]" or "population[0] #12"."""
-    e_star: np.ndarray
-    """(M, M) Pa: 1/E* = (1 - nu_m^2)/(chi E_m) + (1 - nu_n^2)/(chi E_n), chi the stiffness
-    scale."""
-    g_star: np.ndarray
-    """(M, M) Pa: 1/G* = (2 - nu_m)/G_m + (2 - nu_n)/G_n with G = chi E / (2 (1 + nu))."""
-    damping: float
-    """alpha(e) of PHYSICS.md section 4."""
-    friction: float
-    friction_model: int
-    electric_force_scale: float
-    """chi^(2/5) (draft eq. B6), applied to electrostatic forces when chi < 1."""
-    warnings: tuple[str, ...] = ()
 
 
 def _sample(spec, rng: np.random.Generator, count: int) -> np.ndarray:
@@ -211,8 +177,9 @@ def _check_initial_overlaps(state: ParticleState, sim_box: tuple, labels: list[s
     pairs = sphere_pairs(state.position, bounding, 0.0, box_min, finite_length, periodic)
     if len(pairs) == 0:
         return
-    separation = state.position[pairs[:, 1]] - state.position[pairs[:, 0]]
-    separation -= np.where(periodic, finite_length, 0.0) * np.round(separation / finite_length)
+    separation = minimum_image(
+        state.position[pairs[:, 1]] - state.position[pairs[:, 0]], finite_length, periodic
+    )
     hits = pairs[overlapping_pairs(pairs, separation, state.semi_axes, state.quaternion)]
     if len(hits):
         listed = "; ".join(f"{labels[i]} and {labels[j]}" for i, j in hits[:MAX_LISTED_OVERLAPS])
@@ -331,7 +298,8 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         g_star=g_star,
         damping=float(damping_ratio(case.contact.restitution)),
         friction=case.contact.friction,
-        friction_model=SPRING if case.contact.friction_model == "spring" else SLIDING,
+        normal_model=NORMAL_LAWS[case.contact.normal_model].code(),
+        friction_model=FRICTION_LAWS[case.contact.friction_model].code(),
         electric_force_scale=chi**0.4 if chi < 1.0 else 1.0,
         warnings=warnings,
         gravity=np.asarray(case.field.gravity, float),

@@ -1,8 +1,7 @@
 """Command line: `edem run`, `edem validate`, `edem check`, `edem info` (thin; no physics here).
 
-Exit codes: 0 done, 1 a validation benchmark failed, 2 bad input, 3 the simulation diverged,
-130 interrupted. Heavy modules (numpy, numba, h5py, pydantic) are imported inside the commands
-so that `edem --help` answers at once.
+Exit codes come from the exception classes of edem_cli.errors. Heavy modules (numpy, numba,
+h5py, pydantic) are imported inside the commands so that `edem --help` answers at once.
 """
 
 from __future__ import annotations
@@ -23,6 +22,11 @@ app = typer.Typer(
 def _fail(message: str, code: int) -> None:
     typer.echo(f"error: {message}", err=True)
     raise typer.Exit(code)
+
+
+def _end(exc) -> None:
+    """Report an edem_cli.errors.EdemError and exit with its code."""
+    _fail(str(exc), exc.exit_code)
 
 
 class _ProgressBar:
@@ -86,8 +90,7 @@ def run(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Simulate a case; write case.toml, trajectory.h5, checkpoint.h5 and log.txt."""
-    from edem_cli.errors import CaseError, SimulationDiverged
-    from edem_cli.runner import Interrupted
+    from edem_cli.errors import EdemError
     from edem_cli.runner import run as run_case
 
     bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
@@ -101,12 +104,8 @@ def run(
             progress=bar,
             warn=lambda text: typer.echo(f"warning: {text}", err=True),
         )
-    except CaseError as exc:
-        _fail(str(exc), 2)
-    except SimulationDiverged as exc:
-        _fail(str(exc), 3)
-    except Interrupted as exc:
-        _fail(str(exc), 130)
+    except EdemError as exc:
+        _end(exc)
     finally:
         if bar is not None:
             bar.close()
@@ -133,25 +132,14 @@ def validate(
     """Reproduce the draft's benchmarks A.1, A.2 and B; exit 1 if any fails."""
     import time
 
-    from edem_cli.benchmarks import NAMES
+    from edem_cli.errors import EXIT_DONE, CaseError, ValidationFailed
 
-    chosen = list(dict.fromkeys(names or NAMES))
-    unknown = [n for n in chosen if n not in NAMES]
-    if unknown:
-        _fail(
-            f"unknown benchmark{'s' if len(unknown) > 1 else ''} "
-            f"{', '.join(repr(n) for n in unknown)}; the allowed values are "
-            f"{', '.join(NAMES)} (all of them when no name is given), for example "
-            "`edem validate a1 b`.",
-            2,
-        )
-    if out.exists() and not out.is_dir():
-        _fail(f"--out {str(out)!r} is a file, not a folder; give a folder for the report.", 2)
     try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        _fail(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}.", 2)
-    from edem_cli.benchmarks.report import run_all, table, write_report
+        chosen = _validation_names(names)
+        _validation_folder(out)
+    except CaseError as exc:
+        _end(exc)
+    from edem_cli.validation.report import run_all, table, write_report
 
     started = time.perf_counter()
     results = run_all(
@@ -168,7 +156,38 @@ def validate(
     typer.echo(
         f"{'all passed' if passed else 'FAILED'}{' (quick)' if quick else ''}; report: {report}"
     )
-    raise typer.Exit(0 if passed else 1)
+    raise typer.Exit(EXIT_DONE if passed else ValidationFailed.exit_code)
+
+
+def _validation_names(names: list[str] | None) -> list[str]:
+    """The benchmarks to run, in order, without repeats; CaseError for an unknown name."""
+    from edem_cli.errors import CaseError
+    from edem_cli.validation import NAMES
+
+    chosen = list(dict.fromkeys(names or NAMES))
+    unknown = [n for n in chosen if n not in NAMES]
+    if unknown:
+        raise CaseError(
+            f"unknown benchmark{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(repr(n) for n in unknown)}; the allowed values are "
+            f"{', '.join(NAMES)} (all of them when no name is given), for example "
+            "`edem validate a1 b`."
+        )
+    return chosen
+
+
+def _validation_folder(out: Path) -> None:
+    """Create the report folder; CaseError if it is a file or cannot be made."""
+    from edem_cli.errors import CaseError
+
+    if out.exists() and not out.is_dir():
+        raise CaseError(
+            f"--out {str(out)!r} is a file, not a folder; give a folder for the report."
+        )
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise CaseError(f"--out {str(out)!r} cannot be created: {exc.strerror or exc}.") from None
 
 
 @app.command()
@@ -185,7 +204,7 @@ def check(
     try:
         typer.echo(check_report(case, set_ or []))
     except CaseError as exc:
-        _fail(str(exc), 2)
+        _end(exc)
 
 
 @app.command()
@@ -199,7 +218,7 @@ def info(
     try:
         typer.echo(info_report(run_path))
     except CaseError as exc:
-        _fail(str(exc), 2)
+        _end(exc)
 
 
 def main() -> None:
@@ -207,5 +226,7 @@ def main() -> None:
     try:
         app()
     except KeyboardInterrupt:
+        from edem_cli.errors import Interrupted
+
         typer.echo("error: interrupted", err=True)
-        sys.exit(130)
+        sys.exit(Interrupted.exit_code)

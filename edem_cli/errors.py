@@ -1,13 +1,35 @@
-"""Exceptions that map to the command line's exit codes (DESIGN.md, "Command line")."""
+"""The exceptions that end a command, and the exit code of each: the one place that fixes the
+command line's exit codes (README, "Exit codes").
+
+    0    done
+    1    a validation benchmark failed          ValidationFailed
+    2    bad input (case, override, folder)     CaseError
+    3    the simulation diverged                SimulationDiverged
+    130  interrupted (Ctrl-C, SIGTERM)          Interrupted
+"""
+
+EXIT_DONE = 0
 
 
-class CaseError(Exception):
+class EdemError(Exception):
+    """An error that ends a command with `exit_code` and a one-paragraph message."""
+
+    exit_code = 1
+
+
+class ValidationFailed(EdemError):
+    """A validation benchmark missed its bound. Exit code 1."""
+
+    exit_code = 1
+
+
+class CaseError(EdemError):
     """Bad input: an invalid case file, override or run folder. Exit code 2."""
 
     exit_code = 2
 
 
-class SimulationDiverged(Exception):
+class SimulationDiverged(EdemError):
     """The state became non-finite or unphysical. Exit code 3 (last checkpoint kept).
     `detail` says what was found, without the advice."""
 
@@ -16,3 +38,9 @@ class SimulationDiverged(Exception):
     def __init__(self, message: str, detail: str = ""):
         super().__init__(message)
         self.detail = detail or message
+
+
+class Interrupted(EdemError):
+    """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
+
+    exit_code = 130

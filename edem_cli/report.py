@@ -54,8 +54,8 @@ def _electrostatics_line(case, state) -> str:
     config = case.electrostatics
     if not config.enabled:
         return "off"
-    from edem_cli.bem.backends import resolved_backend
     from edem_cli.bem.layout import participants
+    from edem_cli.bem.registry import resolved_backend
 
     patches = _patch_count(case, state)
     meshed, point = participants(

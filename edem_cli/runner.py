@@ -18,14 +18,9 @@ import numpy as np
 
 from edem_cli import __version__
 from edem_cli.config.load import case_to_toml, load_case
-from edem_cli.errors import CaseError, SimulationDiverged
+from edem_cli.errors import CaseError, Interrupted, SimulationDiverged
 from edem_cli.io import run_folder
-
-
-class Interrupted(Exception):
-    """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
-
-    exit_code = 130
+from edem_cli.io.writers import RunContext, Writer, WriterEntry, run_writers
 
 
 @dataclass
@@ -71,8 +66,19 @@ SLICE_SECONDS = 0.2
 """Wall time of one call to Stepper.advance between checks of Ctrl-C and progress."""
 
 
-def _next_multiple(step: int, every: int) -> int:
-    return (step // every + 1) * every
+def _write_due(writers: list, stepper) -> None:
+    """Every writer due at the current step writes, in order; before a writer that syncs
+    (the checkpoint) the state is checked and the writers before it are flushed."""
+    from edem_cli.stepper import assert_finite
+
+    step = stepper.state.step
+    for index, (entry, writer) in enumerate(writers):
+        if writer.due(step):
+            if entry.syncs:
+                assert_finite(stepper.state, stepper.sim)
+                for _, earlier in writers[:index]:
+                    earlier.save()
+            writer.write()
 
 
 class _Pace:
@@ -142,8 +148,6 @@ def _run(
     case_toml = case_to_toml(case)
     # The numerical modules load only once the input is known to be good: bad input fails fast.
     from edem_cli.build import build
-    from edem_cli.io.checkpoint import write_checkpoint
-    from edem_cli.io.trajectory import TrajectoryWriter
     from edem_cli.stages.detect import ContactList
     from edem_cli.stepper import Stepper, assert_finite
 
@@ -201,74 +205,49 @@ def _run(
         log.write(f"warning: {warning}")
         if warn is not None:
             warn(warning)
-    every_output = case.time.output_every
-    every_checkpoint = case.time.checkpoint_every
-    checkpoint_path = folder / "checkpoint.h5"
-    if resume:
-        writer = TrajectoryWriter.reopen(
-            folder / "trajectory.h5", state.step, every_output, case_toml
-        )
-    else:
-        writer = TrajectoryWriter.create(
-            folder / "trajectory.h5", state, sim.dt, case_toml, stepper.electrostatics.surface()
-        )
+    context = RunContext(folder, stepper, case_toml, resume, log.write)
     first_step = state.step
     started = clock.perf_counter()
     last_report = started
-
-    def save() -> None:
-        writer.flush()
-        write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
-
+    writers: list[tuple[WriterEntry, Writer]] = []
+    named: dict[str, Writer] = {}
     try:
+        for name, entry in run_writers(case.output.writers):
+            named[name] = entry.open(context)
+            writers.append((entry, named[name]))
         if not resume:
-            writer.append(state, 0.0, stepper.energies(), stepper.electrostatics.surface_charge())
-            write_checkpoint(checkpoint_path, state, stepper.stage_arrays(), sim.dt, case_toml)
+            _write_due(writers, stepper)  # step 0: the first frame and checkpoint
         pace = _Pace()
         with _StopFlag() as stop:
             while state.step < sim.steps:
-                # Up to the next frame, checkpoint or end, in slices of about SLICE_SECONDS
-                # so that Ctrl-C and progress stay responsive.
-                boundary = min(
-                    sim.steps,
-                    _next_multiple(state.step, every_output),
-                    _next_multiple(state.step, every_checkpoint),
-                )
+                # Up to the next step at which a writer is due, in slices of about
+                # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
+                boundary = min(writer.next_due(state.step) for _, writer in writers)
                 steps = min(boundary - state.step, pace.steps)
                 pace.start()
                 stepper.advance(steps)
                 pace.stop(steps)
-                if state.step % every_output == 0 or state.step == sim.steps:
-                    writer.append(
-                        state,
-                        state.step * sim.dt,
-                        stepper.energies(),
-                        stepper.electrostatics.surface_charge(),
-                    )
-                if state.step % every_checkpoint == 0 and state.step < sim.steps:
-                    assert_finite(state, sim)
-                    save()
-                    log.write(f"checkpoint at step {state.step}")
+                _write_due(writers, stepper)
                 if stop.raised:
                     assert_finite(state, sim)
-                    save()
+                    for _, writer in writers:
+                        writer.save()
                     log.write(f"interrupted at step {state.step}; checkpoint written")
                     raise Interrupted(
                         f"interrupted at step {state.step}; checkpoint written to "
-                        f"{checkpoint_path}; continue with --resume"
+                        f"{folder / 'checkpoint.h5'}; continue with --resume"
                     )
                 now = clock.perf_counter()
                 if progress is not None and now - last_report > 0.1:
                     progress(state.step - first_step, sim.steps - first_step)
                     last_report = now
-        assert_finite(state, sim)
-        save()
     except SimulationDiverged as exc:
         log.write(str(exc))
         raise
     finally:
-        frames = writer.frame_count
-        writer.close()
+        frames = named["trajectory"].frame_count if "trajectory" in named else 0
+        for _, writer in writers:
+            writer.close()
     elapsed = clock.perf_counter() - started
     if progress is not None:
         progress(sim.steps - first_step, sim.steps - first_step)

@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli.build import Simulation
 from edem_cli.errors import SimulationDiverged
+from edem_cli.simulation import Simulation
 from edem_cli.stages.contact import ContactStage
 from edem_cli.stages.detect import ContactList, detect
 from edem_cli.stages.electrostatics import ElectrostaticStage
@@ -117,7 +117,7 @@ class Stepper:
         if gather:
             self.elastic_energy = self.pair_energy + particles.wall_energy()
             if particles.deepest_wall_ratio() > self.contact.max_overlap_fraction:
-                self.contact.raise_wall_penetration(self.state, particles.rotation)
+                self.contact.raise_wall_penetration(self.state)
         if particles.non_finite():
             # The pass worked on step state.step + 1 (its drift, or its close).
             assert_finite(self.state, self.sim, self.state.step + 1)

@@ -1,5 +1,6 @@
-"""Coulomb sums behind one interface: `direct` (numba, exact, O(M^2)), `fmm` (fmm3dpy, the
-Flatiron FMM3D Laplace kernel at a chosen precision, O(M)) and `proxy` (bem/proxy.py).
+"""Coulomb sums behind one interface (bem/registry.py, Backend): `direct` (numba, exact,
+O(M^2)) and `fmm` (fmm3dpy, the Flatiron FMM3D Laplace kernel at a chosen precision, O(M));
+`proxy` (bem/proxy.py) builds on the direct sums.
 
 All sums are in kernel units (field q (r - r_j)/(4 pi |r - r_j|^3), potential q/(4 pi |r - r_j|);
 divide by eps0 kappa_m for SI). Sources are stored body by body (body (M,), start (B + 1,));
@@ -14,9 +15,6 @@ from __future__ import annotations
 import numpy as np
 
 from edem_cli.kernels import coulomb
-
-AUTO_DIRECT_MAX = 10_000
-"""backend = "auto" sums directly up to this many charges and with `proxy` above."""
 
 
 def columns(points: np.ndarray):
@@ -118,23 +116,3 @@ class FmmBackend(DirectBackend):
             pgt=2,
         )
         return -out.gradtarg.T
-
-
-def resolved_backend(name: str, charges: int) -> str:
-    """The backend that `name` means for this many charges ("auto": direct up to
-    AUTO_DIRECT_MAX, proxy above)."""
-    if name == "auto":
-        return "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
-    return name
-
-
-def make_backend(name: str, charges: int, tolerance: float):
-    """The backend `name`: "direct", "fmm", "proxy" (bem/proxy.py) or "auto" (direct up to
-    AUTO_DIRECT_MAX charges, proxy above). The FMM runs 100 times tighter than the solver
-    tolerance so that it does not limit it."""
-    name = resolved_backend(name, charges)
-    if name == "proxy":
-        from edem_cli.bem.proxy import ProxyBackend
-
-        return ProxyBackend()
-    return DirectBackend() if name == "direct" else FmmBackend(max(tolerance * 1e-2, 1e-14))

@@ -11,7 +11,7 @@ Bodies b, c are far when D >= DOWN_CHECK R_b + UP_CHECK R_c and D >= DOWN_EQUIV 
 UP_EQUIV R_c (D the centre distance); all other pairs are summed directly. Costs per product:
 K M for the upward and downward steps, K K' per far pair (K' = K or COARSE_POINTS), direct
 sums over near pairs: linear in M at a fixed number of bodies, and with a B^2 K K' term that
-stays small up to a few hundred bodies (measured in bench/electrostatics.py). The pair table
+stays small up to a few hundred bodies (measured in perf/electrostatics.py). The pair table
 is dense (B, B). Point charges are summed directly. Accuracy
 is set by K and the radius ratios; it is checked against the direct backend in the tests.
 """

@@ -11,7 +11,19 @@ import math
 import re
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
+
+from edem_cli.bem.registry import BACKENDS
+from edem_cli.contact_laws import FRICTION_LAWS, NORMAL_LAWS
+from edem_cli.io.writers import WRITERS
 
 RUN_NAME_PATTERN = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,199}")
 """A plain folder name (matched in full): letters, digits, '.', '_', '-', at most 200."""
@@ -59,10 +71,18 @@ class Time(Strict):
         return self
 
 
+def _registered(registry):
+    """A str field whose value must be a name of `registry` (edem_cli.registry)."""
+    return Annotated[str, AfterValidator(registry.check)]
+
+
 class Contact(Strict):
     restitution: Annotated[float, Field(gt=0, le=1)] = 0.9
     friction: NonNegativeFloat = 0.3
-    friction_model: Literal["spring", "sliding"] = "spring"
+    normal_model: _registered(NORMAL_LAWS) = "hertz"
+    """A name of contact_laws.NORMAL_LAWS."""
+    friction_model: _registered(FRICTION_LAWS) = "spring"
+    """A name of contact_laws.FRICTION_LAWS."""
     stiffness_scale: Annotated[float, Field(gt=0, le=1)] = 1.0
     """chi of the draft's Appendix B: contact modulus E_R = chi E."""
     allow_initial_overlap: bool = False
@@ -76,8 +96,8 @@ class Electrostatics(Strict):
     patches_per_unit_sphere: Annotated[int, Field(ge=20)] = 956
     """Mesh resolution: triangle count on a sphere; other shapes scale with surface area."""
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
-    backend: Literal["auto", "direct", "fmm", "proxy"] = "auto"
-    """Coulomb sums: exact, fmm3dpy, or direct near / equivalent charges far (bem/)."""
+    backend: _registered(BACKENDS) = "auto"
+    """A name of bem/registry.py's BACKENDS (Coulomb sums), or "auto"."""
     update_every: Annotated[int, Field(ge=1)] = 1
     """Solve every this many steps; forces, torques and energy are held in between."""
     local_refinement: bool = True
@@ -85,6 +105,12 @@ class Electrostatics(Strict):
     close range; see bem/layout.py)."""
     write_surface_charge: bool = False
     """Write the meshes and every coarse patch's total charge density to the trajectory."""
+
+
+class Output(Strict):
+    writers: list[_registered(WRITERS)] = []
+    """Writers to run besides the trajectory and the checkpoint, which always run: names of
+    io/writers.py's WRITERS (each writes at time.output_every)."""
 
 
 class Material(Strict):
@@ -240,6 +266,7 @@ class Case(Strict):
     time: Time
     contact: Contact = Contact()
     electrostatics: Electrostatics = Electrostatics()
+    output: Output = Output()
     material: list[Material] = Field(min_length=1)
     particle: list[Particle] = []
     population: list[Population] = []

@@ -7,9 +7,8 @@ from pathlib import Path
 
 from edem_cli.config.load import parse_toml
 from edem_cli.errors import CaseError
+from edem_cli.io.writers import run_files
 
-RUN_FILES = ("case.toml", "trajectory.h5", "checkpoint.h5", "log.txt", "checkpoint.h5.tmp")
-"""Everything `edem run` writes into a run folder."""
 RESUMABLE_KEYS = ("steps", "duration")
 """Keys of [time] that may change on --resume (to extend a run)."""
 
@@ -51,7 +50,7 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
             "--overwrite to replace it, or choose another folder with --out"
         )
     elif entries:
-        foreign = [name for name in entries if name not in RUN_FILES]
+        foreign = [name for name in entries if name not in run_files()]
         if foreign:
             raise CaseError(
                 f"--overwrite: {where} holds files that edem did not write "
@@ -62,7 +61,7 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
 
 def clear(folder: Path) -> None:
     """Delete the files of an earlier run (only those: see check)."""
-    for name in RUN_FILES:
+    for name in run_files():
         (folder / name).unlink(missing_ok=True)
 
 

@@ -22,7 +22,8 @@ bound is the displacement alone (rotation_reach = 0).
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels.contact_pairs import half_width, minimum_image_component
+from edem_cli.kernels.contact_pairs import half_width
+from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import rotation_rows
 
 

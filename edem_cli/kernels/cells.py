@@ -12,16 +12,7 @@ from numba import njit, prange
 
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS
 from edem_cli.kernels.pair_list import bucket_order
-
-
-@njit(cache=True)
-def minimum_image(d, box_length, periodic):
-    """Fold a separation vector (3,) into the nearest periodic image along periodic axes."""
-    out = d.copy()
-    for k in range(3):
-        if periodic[k]:
-            out[k] -= box_length[k] * np.round(d[k] / box_length[k])
-    return out
+from edem_cli.kernels.periodic import folded_component
 
 
 @njit(cache=True)
@@ -149,7 +140,7 @@ def _scan_chunks(
     sorted_radius, sorted_cell: position, radius, cell in the cell-sorted order; order maps
     a place to its particle index.
 
-    Non-periodic axes come with inverse length 0, so the minimum image d - L floor(d/L + 1/2)
+    Non-periodic axes come with inverse length 0, so the minimum image (folded_component)
     leaves them as they are, and no candidate takes a branch before its outcome."""
     n = sorted_position.shape[0]
     ranges = np.empty((13, 2), dtype=np.int64)
@@ -182,9 +173,9 @@ def _scan_chunks(
                     d0 = sorted_position[s, 0] - xi
                     d1 = sorted_position[s, 1] - yi
                     d2 = sorted_position[s, 2] - zi
-                    d0 -= box_length[0] * np.floor(d0 * inverse_box[0] + 0.5)
-                    d1 -= box_length[1] * np.floor(d1 * inverse_box[1] + 0.5)
-                    d2 -= box_length[2] * np.floor(d2 * inverse_box[2] + 0.5)
+                    d0 = folded_component(d0, box_length[0], inverse_box[0])
+                    d1 = folded_component(d1, box_length[1], inverse_box[1])
+                    d2 = folded_component(d2, box_length[2], inverse_box[2])
                     reach = ri + sorted_radius[s]
                     if store:
                         if d0 * d0 + d1 * d1 + d2 * d2 < reach * reach:

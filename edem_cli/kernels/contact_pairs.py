@@ -1,4 +1,4 @@
-"""Per-pair contact kernels, the per-particle gather of pair forces, and wall contacts.
+"""Per-pair contact kernels (wall contacts: kernels/walls.py).
 
 Pairs are processed in parallel, in chunks of whole particles (the list is sorted by the first
 member i): each pair writes only its own slots, and each particle the sums over the pairs in
@@ -20,11 +20,11 @@ from edem_cli.kernels.ellipsoid_pair import (
     OVERLAPPING,
     PATHOLOGICAL,
     SEPARATED,
-    mean_curvature,
     pair_contact_inverse,
 )
 from edem_cli.kernels.hertz import contact_force
-from edem_cli.kernels.quaternion import to_body_frame, to_inertial_frame
+from edem_cli.kernels.periodic import minimum_image_component
+from edem_cli.kernels.quaternion import to_body_frame
 
 UNSET = 2
 """Status of a pair slot not written since the list was built: every slot is written then."""
@@ -67,16 +67,6 @@ def stored_rows(rotation, n):
         rotation[n, 7],
         rotation[n, 8],
     )
-
-
-@njit(cache=True, inline="always")
-def minimum_image_component(d, length, inverse_length):
-    """Minimum image of one separation component along a periodic axis: d - L floor(d/L + 1/2).
-    Most pairs are not split by a face, floor is then 0 and d is returned as it is."""
-    t = d * inverse_length + 0.5
-    if 0.0 <= t < 1.0:
-        return d
-    return d - length * np.floor(t)
 
 
 @njit(cache=True, inline="always")
@@ -338,60 +328,3 @@ def pair_forces_serial(*args):
     returns _chunk_totals."""
     _pair_forces_chunks(0, CHUNKS, *args)
     return _chunk_totals(args[-1])
-
-
-@njit(cache=True, inline="always")
-def wall_contact(
-    x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_damping, mass, alpha, mu, dt, model
-):
-    """Contact of one ellipsoid with one plane. Tuples in: centre x (m), rotation rows r,
-    semi-axes s (m), velocity v (m/s), inertial angular velocity w (rad/s), a point of the
-    plane (m), its unit normal (into the allowed side), the tangential history xi (m).
-
-    The deepest point of the ellipsoid below the plane is x - R^T D^2 R n / |D R n|
-    (D = diag(a, b, c)); the depth is |D R n| - n . (x - p); R* = 1/H at that point (the
-    plane is flat); m* = m. The force acts midway between the deepest point and the plane.
-    Returns (depth m, force N, torque N m, new history m, elastic energy J); with depth <= 0
-    there is no contact and force, torque, history and energy are zero."""
-    nw = normal
-    rn = to_body_frame(r, nw)
-    support = np.sqrt((s[0] * rn[0]) ** 2 + (s[1] * rn[1]) ** 2 + (s[2] * rn[2]) ** 2)
-    height = nw[0] * (x[0] - point[0]) + nw[1] * (x[1] - point[1]) + nw[2] * (x[2] - point[2])
-    depth = support - height
-    f = (0.0, 0.0, 0.0)
-    t = (0.0, 0.0, 0.0)
-    history = (0.0, 0.0, 0.0)
-    u = 0.0
-    if depth > 0.0:
-        pp = (
-            -s[0] * s[0] * rn[0] / support,
-            -s[1] * s[1] * rn[1] / support,
-            -s[2] * s[2] * rn[2] / support,
-        )
-        curvature = mean_curvature(pp, s)
-        # Lever arm: deepest point (R^T pp) moved half the depth towards the plane.
-        deepest = to_inertial_frame(r, pp)
-        arm = (
-            deepest[0] + 0.5 * depth * nw[0],
-            deepest[1] + 0.5 * depth * nw[1],
-            deepest[2] + 0.5 * depth * nw[2],
-        )
-        c = _cross(w, arm)
-        v_rel = (v[0] + c[0], v[1] + c[1], v[2] + c[2])
-        f, history, u = contact_force(
-            depth,
-            (-nw[0], -nw[1], -nw[2]),
-            v_rel,
-            xi,
-            1.0 / curvature,
-            e_star,
-            g_star,
-            tangential_damping,
-            mass,
-            alpha,
-            mu,
-            dt,
-            model,
-        )
-        t = _cross(arm, f)
-    return depth, f, t, history, u

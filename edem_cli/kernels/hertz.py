@@ -22,7 +22,11 @@ Units: m, m/s, Pa, kg, N.
 import numpy as np
 from numba import njit
 
+HERTZ = 0
+"""Normal law code (contact_laws.NORMAL_LAWS "hertz"): the only normal law, so contact_force
+has no branch for it."""
 SPRING = 0
+"""Friction law codes (contact_laws.FRICTION_LAWS): "spring" and "sliding"."""
 SLIDING = 1
 
 

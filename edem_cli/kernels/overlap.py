@@ -76,21 +76,3 @@ def overlapping_pairs(pairs, separations, semi_axes, quaternion):
             < 1.0
         )
     return out
-
-
-@njit(cache=True)
-def wall_penetration(semi_axes, quaternion, position, wall_point, wall_normal):
-    """Depth (m) by which each ellipsoid crosses a plane with UNIT normal n pointing into the
-    allowed half-space: support h = |diag(a, b, c) R n|, depth = h - n . (x - p)."""
-    depth = np.empty(position.shape[0])
-    for n in range(position.shape[0]):
-        r = rotation_matrix(quaternion[n])
-        support2 = 0.0
-        for k in range(3):
-            nk = r[k, 0] * wall_normal[0] + r[k, 1] * wall_normal[1] + r[k, 2] * wall_normal[2]
-            support2 += (semi_axes[n, k] * nk) ** 2
-        height = 0.0
-        for k in range(3):
-            height += wall_normal[k] * (position[n, k] - wall_point[k])
-        depth[n] = np.sqrt(support2) - height
-    return depth

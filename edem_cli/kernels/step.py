@@ -22,15 +22,11 @@ from numba import njit, prange
 
 from edem_cli.kernels import FUSED_MULTIPLY_ADD
 from edem_cli.kernels.candidates import motion_squared
-from edem_cli.kernels.contact_pairs import (
-    CHUNKS,
-    RUNS,
-    minimum_image_component,
-    stored_rows,
-    wall_contact,
-)
+from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows
 from edem_cli.kernels.integrate import drift_rotation, kick_rotation, kick_translation
+from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
+from edem_cli.kernels.walls import wall_contact
 
 # Per-chunk results of a pass, combined in chunk order.
 WALL_ENERGY = 0

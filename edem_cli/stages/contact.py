@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli.build import Simulation
 from edem_cli.errors import SimulationDiverged
 from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
 from edem_cli.kernels.hertz import tangential_damping_table
+from edem_cli.kernels.walls import wall_penetration
+from edem_cli.simulation import Simulation
 from edem_cli.stages import PARALLEL_FROM
 from edem_cli.stages.detect import ContactList, rotation_reach, sphere_mask
 from edem_cli.state import ParticleState
@@ -80,6 +81,10 @@ class ContactStage:
         self.overlap = np.zeros(count)
         self.status = np.full(count, kernels.UNSET, dtype=np.int8)
         """Per pair, kernels.ellipsoid_pair's OVERLAPPING, SEPARATED or PATHOLOGICAL."""
+
+    def touching_pairs(self) -> int:
+        """Particle-particle pairs in contact at the last evaluation."""
+        return int(np.count_nonzero(self.status == kernels.OVERLAPPING))
 
     @property
     def largest_overlap(self) -> float:
@@ -148,18 +153,17 @@ class ContactStage:
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
         return energy
 
-    def raise_wall_penetration(self, state: ParticleState, rotation: np.ndarray) -> None:
+    def raise_wall_penetration(self, state: ParticleState) -> None:
         """Raise SimulationDiverged for the particle deepest in a wall, relative to its
         smallest semi-axis (called when that ratio exceeds MAX_OVERLAP_FRACTION)."""
         sim = self.sim
-        rows = rotation.reshape(-1, 3, 3)
-        # Support |D R n| of each particle along each wall normal, minus its height.
-        rn = np.einsum("nij,wj->nwi", rows, sim.wall_normal)
-        support = np.linalg.norm(rn * state.semi_axes[:, None, :], axis=2)
-        height = np.einsum(
-            "wk,nwk->nw", sim.wall_normal, state.position[:, None, :] - sim.wall_point[None, :, :]
+        depth = np.max(
+            [
+                wall_penetration(state.semi_axes, state.quaternion, state.position, point, normal)
+                for point, normal in zip(sim.wall_point, sim.wall_normal)
+            ],
+            axis=0,
         )
-        depth = (support - height).max(axis=1)
         i = int(np.argmax(depth / self.smallest))
         raise _diverged(
             state,

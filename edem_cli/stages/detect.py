@@ -19,10 +19,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from edem_cli.build import Simulation
 from edem_cli.kernels.candidates import max_motion_squared, within_skin_along_centre_line
 from edem_cli.kernels.cells import sphere_pairs
 from edem_cli.kernels.pair_list import carried_over, csr_views
+from edem_cli.simulation import Simulation
 from edem_cli.stages import PARALLEL_FROM
 from edem_cli.state import ParticleState
 

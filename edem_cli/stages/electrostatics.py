@@ -10,23 +10,12 @@ of a contact unchanged, while the approach from afar is sped up by the same fact
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
-
 import numpy as np
 
-from edem_cli.build import Simulation
 from edem_cli.errors import SimulationDiverged
+from edem_cli.mesh.cache import mesh_cache_dir
+from edem_cli.simulation import Simulation
 from edem_cli.state import ParticleState
-
-
-def mesh_cache_dir() -> Path:
-    """Where surface meshes are cached: $EDEM_CACHE_DIR, else $XDG_CACHE_HOME/edem/meshes, else
-    ~/.cache/edem/meshes."""
-    if os.environ.get("EDEM_CACHE_DIR"):
-        return Path(os.environ["EDEM_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "edem" / "meshes"
 
 
 class ElectrostaticStage:
@@ -42,7 +31,7 @@ class ElectrostaticStage:
         self.solved_step = -1
         self._zeroed = False
         if config.enabled:
-            from edem_cli.bem import InducedCharge
+            from edem_cli.bem.induced_charge import InducedCharge
 
             self.solver = InducedCharge(
                 state.semi_axes,
@@ -57,10 +46,7 @@ class ElectrostaticStage:
                 mesh_cache_dir(),
             )
         if held and self.solver is not None:
-            self.solver.bound_density = np.array(held["bound_density"], dtype=float)
-            self.solver.warm_levels = np.array(held["levels"], dtype=np.int64)
-            self.solver.warm_bound = np.array(held["patch_bound_density"], dtype=float)
-            self.solver.neutral_bound_density = np.array(held["neutral_bound_density"], dtype=float)
+            self.solver.restore(held)
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
@@ -128,10 +114,7 @@ class ElectrostaticStage:
         if self.solver is None:
             return {}
         return {
-            "bound_density": self.solver.bound_density.copy(),
-            "levels": self.solver.warm_levels.copy(),
-            "patch_bound_density": self.solver.warm_bound.copy(),
-            "neutral_bound_density": self.solver.neutral_bound_density.copy(),
+            **self.solver.warm_state(),
             "energy": np.array([self.energy]),
             "solved_step": np.array([self.solved_step]),
         }

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli.build import Simulation
 from edem_cli.kernels import step as kernels
+from edem_cli.simulation import Simulation
 from edem_cli.stages import PARALLEL_FROM
 from edem_cli.stages.contact import ContactStage
 from edem_cli.stages.detect import ContactList

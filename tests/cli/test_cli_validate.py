@@ -116,8 +116,8 @@ def test_a_failing_benchmark_exits_1(tmp_path, monkeypatch):
     from typer.testing import CliRunner
 
     from edem_cli import cli
-    from edem_cli.benchmarks import report
-    from edem_cli.benchmarks.common import Result
+    from edem_cli.validation import report
+    from edem_cli.validation.common import Result
 
     def fake(name, out, quick):
         return Result(name, name, name != "a2", 0.01, 0.5 if name == "a2" else 0.001, [], "fake")

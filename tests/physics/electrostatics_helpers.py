@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 from scipy.special import elliprg
 
-from edem_cli.bem import InducedCharge
+from edem_cli.bem.induced_charge import InducedCharge
 
 EPS0 = 8.8541878128e-12
 """Vacuum permittivity, F/m (CODATA 2018), typed out independently of edem_cli."""

@@ -1,6 +1,6 @@
 """Benchmark A.1 (PHYSICS.md section 7): a point charge at distance d from the surface of a
 neutral dielectric sphere of radius R, against the corrected Legendre series of
-edem_cli.benchmarks.references (itself checked against image charges, quadrature and finite
+edem_cli.validation.references (itself checked against image charges, quadrature and finite
 differences in tests/unit/test_references.py), at the default 956 patches with local
 refinement, for kappa_m = 1 and 2 (kt = 2.5), and for a sphere less polarisable than the
 medium (kt = 0.4: repulsion).
@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from electrostatics_helpers import MM, POINT_RADIUS, random_quaternions, report, solve
 
-from edem_cli.benchmarks import references as ref
+from edem_cli.validation import references as ref
 
 R = 1.0 * MM
 Q = 1.0e-12

@@ -21,7 +21,7 @@ from electrostatics_helpers import (
     sphere_in_field_conventions,
 )
 
-from edem_cli.benchmarks import references as ref
+from edem_cli.validation import references as ref
 
 R = 1.0 * MM
 E0 = 1.0e5  # V/m

@@ -1,7 +1,7 @@
 """Benchmark A.2 (PHYSICS.md section 7): the torque on a neutral dielectric prolate spheroid
 (a, 1, 1) mm in a uniform field E0 (1, 1, 1), kappa_p = 2.5, kappa_m = 1, at the default
 resolution (the Table 1 patch counts), against Jones' closed form
-(edem_cli.benchmarks.references.ellipsoid_torque, checked in tests/unit/test_references.py
+(edem_cli.validation.references.ellipsoid_torque, checked in tests/unit/test_references.py
 against PHYSICS.md's tabulated values).
 
 Measured (pytest -s): |M - M_ref| / |M_ref| = 5.07e-3 (a = 2, 1594 patches), 5.65e-3 (3, 2230),
@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from electrostatics_helpers import MM, passive_matrix, random_quaternions, report, solve
 
-from edem_cli.benchmarks import references as ref
+from edem_cli.validation import references as ref
 
 E0 = 1.0e5
 FIELD = E0 * np.ones(3)

@@ -2,11 +2,11 @@
 
 import numpy as np
 
-from edem_cli.bench.lattices import lattice_case
 from edem_cli.build import build
 from edem_cli.config import validate_case
 from edem_cli.kernels import contact_pairs
 from edem_cli.kernels import step as step_kernels
+from edem_cli.perf.lattices import lattice_case
 from edem_cli.stages import PARALLEL_FROM
 from edem_cli.stepper import Stepper
 

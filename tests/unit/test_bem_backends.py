@@ -4,8 +4,8 @@ preconditioned GMRES against a dense solve."""
 import numpy as np
 import pytest
 
-from edem_cli.bem import InducedCharge
 from edem_cli.bem.backends import DirectBackend, FmmBackend
+from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.bem.layout import build_patches
 from edem_cli.bem.proxy import ProxyBackend
 from edem_cli.kernels.quaternion import from_euler

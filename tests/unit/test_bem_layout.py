@@ -3,7 +3,7 @@ are listed (refinement picks the same patches), and bodies with nothing to mesh 
 
 import numpy as np
 
-from edem_cli.bem import InducedCharge
+from edem_cli.bem.induced_charge import InducedCharge
 
 MICRON = 1e-6
 

@@ -7,7 +7,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from edem_cli.kernels.cells import minimum_image, sphere_pairs
+from edem_cli.kernels.cells import sphere_pairs
+from edem_cli.kernels.periodic import minimum_image
 
 
 def brute_force_pairs(position, radius, pad, box_length, periodic):

@@ -18,9 +18,9 @@ from edem_cli.kernels.overlap import (
     contact_function,
     inverse_shape_matrix,
     overlapping_pairs,
-    wall_penetration,
 )
 from edem_cli.kernels.quaternion import multiply
+from edem_cli.kernels.walls import wall_penetration
 
 
 def skew(v):

@@ -1,4 +1,4 @@
-"""Closed-form electrostatics references of edem_cli/benchmarks/references.py against
+"""Closed-form electrostatics references of edem_cli/validation/references.py against
 independent facts: PHYSICS.md section 7 reference values, spheroid closed forms, quadrature,
 image-charge limits and finite differences."""
 
@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from edem_cli.benchmarks import references as ref
+from edem_cli.validation import references as ref
 
-EPS0 = ref.VACUUM_PERMITTIVITY
+EPS0 = 8.8541878128e-12  # F/m, CODATA 2018 (written out: the test checks the constant too)
 Q = 1.0e-15  # C
 R = 1.0e-4  # m
 

@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from edem_cli.benchmarks import a1
+from edem_cli.validation import a1
 
 
 @pytest.fixture(scope="module")

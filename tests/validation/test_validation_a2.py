@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from edem_cli.benchmarks import a2
+from edem_cli.validation import a2
 
 
 @pytest.fixture(scope="module")

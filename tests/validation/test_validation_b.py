@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from edem_cli.benchmarks import b
 from edem_cli.config.load import load_case, validate_case
+from edem_cli.validation import b
 
 
 @pytest.fixture(scope="module")

@@ -1,6 +1,6 @@
 """The benchmark report names the processor it ran on."""
 
-from edem_cli.bench.host import describe_host, processor_from_cpuinfo
+from edem_cli.perf.host import describe_host, processor_from_cpuinfo
 
 CPUINFO = """processor\t: 0
 vendor_id\t: AuthenticAMD

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from edem_cli.benchmarks.common import write_csv
+from edem_cli.validation.common import write_csv
 
 
 def write_tables(out: Path, grid: np.ndarray, curves: dict, chis) -> list[str]:
@@ -29,11 +29,11 @@ def write_tables(out: Path, grid: np.ndarray, curves: dict, chis) -> list[str]:
     return names
 
 
-def write_cases(out: Path, chis) -> list[str]:
-    """b_original.toml and, per chi, b_chi<chi>_modified.toml and b_chi<chi>_unmodified.toml.
-    The unmodified file reproduces the run with charges times chi^(-1/5): edem's chi^(2/5)
-    scaling then gives back the original Coulomb force exactly (F ~ q1 q2)."""
-    from edem_cli.benchmarks.b import case_data
+def write_cases(out: Path, chis, case_data) -> list[str]:
+    """b_original.toml and, per chi, b_chi<chi>_modified.toml and b_chi<chi>_unmodified.toml,
+    from b.py's case_data(chi, charge_scale=..., name=...). The unmodified file reproduces the
+    run with charges times chi^(-1/5): edem's chi^(2/5) scaling then gives back the original
+    Coulomb force exactly (F ~ q1 q2)."""
     from edem_cli.config.load import case_to_toml, validate_case
 
     def text(data: dict, note: str) -> str:

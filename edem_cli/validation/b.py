@@ -41,8 +41,8 @@ from pathlib import Path
 
 import numpy as np
 
-from edem_cli.benchmarks.common import Result
-from edem_cli.benchmarks.references import VACUUM_PERMITTIVITY
+from edem_cli.constants import VACUUM_PERMITTIVITY
+from edem_cli.validation.common import Result
 
 RADIUS = 0.5e-3  # m
 DENSITY = 2500.0  # kg/m^3
@@ -213,7 +213,7 @@ def compare(curves: dict, original: dict) -> tuple[float, float]:
 def plot(out: Path, grid: np.ndarray, curves: dict, chis, kind: str) -> str:
     """Fig. 3 (kind "unmodified", with the uncharged collision) or Fig. 4 ("modified", with the
     B4 ODE): (a) delta/delta0 and (b) v_n/v0 against t/t0, original vs reduced."""
-    from edem_cli.benchmarks.common import new_figure, panel_label, save_figure
+    from edem_cli.validation.common import new_figure, panel_label, save_figure
 
     fig, axes = new_figure(2)
     extra = "uncharged" if kind == "unmodified" else "B4 ODE"
@@ -251,7 +251,7 @@ def run(out: Path, quick: bool = False) -> Result:
     """Original, reduced unmodified and reduced modified runs for each chi (0.01; and 0.1 in
     the full run), plus the uncharged original; writes Figs. 3 and 4, their CSVs and the
     case files (b_*.toml)."""
-    from edem_cli.benchmarks import b_output
+    from edem_cli.validation import b_output
 
     start = time.perf_counter()
     grid = np.linspace(0.0, T_HAT, GRID)
@@ -318,7 +318,7 @@ def run(out: Path, quick: bool = False) -> Result:
         plot(out, grid, curves, chis, "unmodified"),
         plot(out, grid, curves, chis, "modified"),
         *b_output.write_tables(out, grid, curves, chis),
-        *b_output.write_cases(out, chis),
+        *b_output.write_cases(out, chis, case_data),
     ]
     smallest = min(modified, key=lambda r: r["chi"])
     headline = (

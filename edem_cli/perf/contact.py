@@ -1,8 +1,8 @@
 """Contact-stage throughput: particle-steps per second and ns per contact in periodic boxes.
 
-    python -m edem_cli.bench.contact                 # all cases at 8,000 particles
-    python -m edem_cli.bench.contact --large          # (a) and (b) also at 64,000
-    python -m edem_cli.bench.contact --cases a --repeats 7 --steps 200
+    python -m edem_cli.perf.contact                 # all cases at 8,000 particles
+    python -m edem_cli.perf.contact --large          # (a) and (b) also at 64,000
+    python -m edem_cli.perf.contact --cases a --repeats 7 --steps 200
 
 Cases (materials E = 1e7 Pa, nu = 0.25, e = 0.9, mu = 0.3, dt = 1e-6 s):
   (a) spheres of radius 0.5 mm on a cubic lattice of spacing 0.98 mm (6 neighbours at 2%);
@@ -30,11 +30,11 @@ import time
 
 import numpy as np
 
-from edem_cli.bench.host import describe_host
-from edem_cli.bench.lattices import DT, MATERIAL, lattice_case
 from edem_cli.build import build
 from edem_cli.config import validate_case
 from edem_cli.kernels.hertz import damping_ratio
+from edem_cli.perf.host import describe_host
+from edem_cli.perf.lattices import DT, MATERIAL, lattice_case
 from edem_cli.stages.detect import ContactList
 from edem_cli.stepper import Stepper
 

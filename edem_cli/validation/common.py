@@ -115,13 +115,6 @@ def panel_label(ax, text: str) -> None:
     ax.set_title(text, loc="left", fontsize=11)
 
 
-def mesh_cache():
-    """The mesh cache folder `edem run` uses (so the benchmark meshes are shared with runs)."""
-    from edem_cli.stages.electrostatics import mesh_cache_dir
-
-    return mesh_cache_dir()
-
-
 def electrostatics_defaults():
     """The [electrostatics] defaults of a case file: the settings `edem run` solves with."""
     from edem_cli.config.models import Electrostatics

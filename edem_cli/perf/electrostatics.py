@@ -1,8 +1,8 @@
 """Electrostatic-stage timings: time per solve (mesh build excluded), GMRES iterations, memory.
 
-    python -m edem_cli.bench.electrostatics                  # cases 1, 2 and 3
-    python -m edem_cli.bench.electrostatics --cases 1 --repeats 9
-    python -m edem_cli.bench.electrostatics --cases 2 --backends proxy,fmm
+    python -m edem_cli.perf.electrostatics                  # cases 1, 2 and 3
+    python -m edem_cli.perf.electrostatics --cases 1 --repeats 9
+    python -m edem_cli.perf.electrostatics --cases 2 --backends proxy,fmm
 
 Cases (relative permittivity 2.5 in vacuum, 956 patches per sphere, tolerance 1e-6):
   1. one sphere (R = 1 mm, 956 patches) with a point charge at d/R = 0.5 and 2 from its
@@ -26,9 +26,9 @@ import statistics
 
 import numpy as np
 
-from edem_cli.bem import InducedCharge
-from edem_cli.bench.host import describe_host
+from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.kernels.quaternion import from_euler
+from edem_cli.perf.host import describe_host
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
 

@@ -29,11 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from edem_cli.benchmarks import references
-from edem_cli.benchmarks.common import (
+from edem_cli.constants import VACUUM_PERMITTIVITY
+from edem_cli.mesh.cache import mesh_cache_dir
+from edem_cli.validation import references
+from edem_cli.validation.common import (
     Result,
     electrostatics_defaults,
-    mesh_cache,
     new_figure,
     panel_label,
     save_figure,
@@ -58,7 +59,7 @@ TOLERANCE = 0.01
 def build(aspect: float, kappa_p: float, kappa_m: float, patches: int = PATCHES):
     """The induced-charge solver of one neutral spheroid (a, b, b), a = aspect b, in the
     inertial field R(q)^T E0 (1, 1, 1)."""
-    from edem_cli.bem import InducedCharge
+    from edem_cli.bem.induced_charge import InducedCharge
     from edem_cli.kernels.quaternion import rotation_matrices
 
     config = electrostatics_defaults()
@@ -73,13 +74,13 @@ def build(aspect: float, kappa_p: float, kappa_m: float, patches: int = PATCHES)
         config.tolerance,
         config.backend,
         config.local_refinement,
-        mesh_cache(),
+        mesh_cache_dir(),
     )
 
 
 def normalised_reference(aspect, kappa_p: float, kappa_m: float) -> np.ndarray:
     """M_ref / (eps_m b^3 E0^2), particle frame, (3,) or (len(aspect), 3)."""
-    scale = references.VACUUM_PERMITTIVITY * kappa_m * B**3 * E0**2
+    scale = VACUUM_PERMITTIVITY * kappa_m * B**3 * E0**2
     values = [
         references.ellipsoid_torque((a * B, B, B), kappa_p, kappa_m, E0 * DIRECTION)
         for a in np.atleast_1d(aspect)
@@ -94,7 +95,7 @@ def compute(solver, kappa_m: float) -> np.ndarray:
 
     rotation = rotation_matrices(ORIENTATION[None, :])[0]
     solution = solver.solve(np.zeros((1, 3)), ORIENTATION[None, :].copy())
-    scale = references.VACUUM_PERMITTIVITY * kappa_m * B**3 * E0**2
+    scale = VACUUM_PERMITTIVITY * kappa_m * B**3 * E0**2
     return rotation @ solution.torque[0] / scale
 
 

@@ -1,12 +1,12 @@
 """Closed-form references for the electrostatics benchmarks (PHYSICS.md sections 5 and 7).
 
-Independent of the rest of edem: numpy and scipy only. SI units throughout.
+Independent of the rest of edem (numpy and scipy, and the constant eps0). SI units throughout.
 """
 
 import numpy as np
 from scipy.special import elliprd
 
-VACUUM_PERMITTIVITY = 8.8541878128e-12  # F/m (CODATA 2018)
+from edem_cli.constants import VACUUM_PERMITTIVITY
 
 _SERIES_TOL = 1e-15  # relative bound on the truncated tail (asked for: 1e-12)
 _BLOCK = 4096  # series terms evaluated per pass (bounds memory for d/R -> 0)

@@ -19,14 +19,14 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from edem_cli import __version__
-from edem_cli.benchmarks import NAMES
-from edem_cli.benchmarks.common import Result
+from edem_cli.validation import NAMES
+from edem_cli.validation.common import Result
 
 
 def run_one(name: str, out: Path, quick: bool) -> Result:
     """Run benchmark `name` (a module of this package) into `out`; never raises for a
     failure inside the benchmark."""
-    module = importlib.import_module(f"edem_cli.benchmarks.{name}")
+    module = importlib.import_module(f"edem_cli.validation.{name}")
     start = time.perf_counter()
     try:
         return module.run(out, quick=quick)

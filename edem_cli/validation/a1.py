@@ -29,11 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from edem_cli.benchmarks import references
-from edem_cli.benchmarks.common import (
+from edem_cli.constants import VACUUM_PERMITTIVITY
+from edem_cli.mesh.cache import mesh_cache_dir
+from edem_cli.validation import references
+from edem_cli.validation.common import (
     Result,
     electrostatics_defaults,
-    mesh_cache,
     new_figure,
     panel_label,
     save_figure,
@@ -65,7 +66,7 @@ def row_tolerance(d_over_r: float) -> float:
 def build(kappa_p: float, kappa_m: float, patches: int, refine: bool | None = None):
     """The induced-charge solver of the sphere (particle 0) and the point charge (particle 1),
     with the [electrostatics] defaults of a case file unless `refine` is given."""
-    from edem_cli.bem import InducedCharge
+    from edem_cli.bem.induced_charge import InducedCharge
 
     config = electrostatics_defaults()
     semi_axes = np.array([[RADIUS] * 3, [POINT_RADIUS * RADIUS] * 3])
@@ -79,14 +80,14 @@ def build(kappa_p: float, kappa_m: float, patches: int, refine: bool | None = No
         config.tolerance,
         config.backend,
         config.local_refinement if refine is None else refine,
-        mesh_cache(),
+        mesh_cache_dir(),
     )
 
 
 def reference(d_over_r, kappa_p: float, kappa_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(U/U0, F/F0) of the series at d/R, U0 = q^2/(eps0 km R), F0 = q^2/(eps0 km R^2)."""
     d = np.asarray(d_over_r, dtype=float) * RADIUS
-    scale = CHARGE**2 / (references.VACUUM_PERMITTIVITY * kappa_m * RADIUS)
+    scale = CHARGE**2 / (VACUUM_PERMITTIVITY * kappa_m * RADIUS)
     energy = references.point_charge_sphere_energy(CHARGE, d, RADIUS, kappa_p, kappa_m)
     force = references.point_charge_sphere_force(CHARGE, d, RADIUS, kappa_p, kappa_m)
     return np.asarray(energy) / scale, np.asarray(force) * RADIUS / scale
@@ -95,7 +96,7 @@ def reference(d_over_r, kappa_p: float, kappa_m: float) -> tuple[np.ndarray, np.
 def compute(solver, kappa_m: float, d_over_r) -> dict[str, np.ndarray]:
     """Solve at every d/R: U/U0, the radial force on the charge F/F0 (> 0 repulsive) and the
     patch count of each solve (coarse mesh plus local refinement)."""
-    scale = CHARGE**2 / (references.VACUUM_PERMITTIVITY * kappa_m * RADIUS)
+    scale = CHARGE**2 / (VACUUM_PERMITTIVITY * kappa_m * RADIUS)
     quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
     energy, force, count = [], [], []
     for d in d_over_r:

@@ -1,0 +1,169 @@
+"""The induced-charge solver of the electrostatics stage (docs/physics.md sections 5-6).
+
+`InducedCharge` owns what is fixed for a run (which bodies take part, their meshes, the block
+preconditioner, the backend) and the warm start: the bound charge density of every coarse patch
+from the last solve (patches are fixed in the particle frame, so it is an excellent guess).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from edem_cli.bem.forces import electrostatic_forces
+from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
+from edem_cli.bem.registry import make_backend
+from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
+from edem_cli.constants import VACUUM_PERMITTIVITY
+
+
+@dataclass
+class Solution:
+    """One solve: forces (N, 3) N and torques (N, 3) N m on every particle, energy U (J), the
+    patches and their total charge density sigma (C/m^2), and the GMRES report."""
+
+    force: np.ndarray
+    torque: np.ndarray
+    energy: float
+    patches: Patches
+    sigma: np.ndarray
+    report: SolveReport
+    seconds: float
+
+
+class InducedCharge:
+    def __init__(
+        self,
+        semi_axes,
+        charge,
+        permittivity,
+        medium_permittivity: float,
+        external_field,
+        patches_per_unit_sphere: int = 956,
+        tolerance: float = 1e-6,
+        backend: str = "auto",
+        refine: bool = True,
+        cache_dir=None,
+    ):
+        self.bodies: Bodies = classify_bodies(
+            semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere, cache_dir
+        )
+        self.charge = np.asarray(charge, dtype=float)
+        self.radius = bounding_radius(self.bodies)
+        self.count = semi_axes.shape[0]
+        self.eps = VACUUM_PERMITTIVITY * medium_permittivity
+        self.external_field = np.asarray(external_field, dtype=float)
+        self.tolerance = tolerance
+        self.refine = refine
+        self.backend = make_backend(
+            backend, self.bodies.coarse_count + self.bodies.point.size, tolerance
+        )
+        self.blocks = ShapeBlocks(self.bodies)
+        self.layout_memo: dict = {}
+        self.bound_density = np.zeros(self.bodies.coarse_count)
+        """Warm start: bound charge density (C/m^2) per coarse patch, area-weighted over
+        children ..."""
+        self.neutral_bound_density = np.zeros(self.bodies.coarse_count)
+        """Bound density per coarse patch of the last solve after the neutrality correction:
+        what the forces used (written as frames/surface_charge)."""
+        self.warm_levels = np.zeros(0, dtype=np.int64)
+        self.warm_bound = np.zeros(0)
+        """... and per patch of the last solve with its refinement levels, used when the
+        next solve has the same patches."""
+
+    def warm_state(self) -> dict[str, np.ndarray]:
+        """The warm start, as a checkpoint keeps it (copies): bound_density, levels,
+        patch_bound_density and neutral_bound_density (see __init__)."""
+        return {
+            "bound_density": self.bound_density.copy(),
+            "levels": self.warm_levels.copy(),
+            "patch_bound_density": self.warm_bound.copy(),
+            "neutral_bound_density": self.neutral_bound_density.copy(),
+        }
+
+    def restore(self, arrays: dict[str, np.ndarray]) -> None:
+        """Take the warm start back from a checkpoint's arrays (those of warm_state)."""
+        self.bound_density = np.array(arrays["bound_density"], dtype=float)
+        self.warm_levels = np.array(arrays["levels"], dtype=np.int64)
+        self.warm_bound = np.array(arrays["patch_bound_density"], dtype=float)
+        self.neutral_bound_density = np.array(arrays["neutral_bound_density"], dtype=float)
+
+    @property
+    def active(self) -> bool:
+        return self.bodies.meshed.size + self.bodies.point.size > 0
+
+    def coarse_free_density(self) -> np.ndarray:
+        """(C,) free charge density (C/m^2) of every coarse patch: q / surface area."""
+        bodies = self.bodies
+        surface = np.array([m.area.sum() for m in bodies.meshes])[bodies.shape] * bodies.scale**2
+        return np.repeat(self.charge[bodies.meshed] / surface, np.diff(bodies.coarse_start))
+
+    def _rhs(self, patches: Patches, position: np.ndarray) -> np.ndarray:
+        """sigma_f - dkappa eps (E_ext + E_points) . n at every patch."""
+        normal_field = patches.normal @ self.external_field
+        if self.bodies.point.size:
+            field = self.backend.field_at(
+                patches.position, position[self.bodies.point], self.charge[self.bodies.point]
+            )
+            normal_field = normal_field + np.einsum("ij,ij->i", patches.normal, field) / self.eps
+        return patches.free_density - patches.dkappa * self.eps * normal_field
+
+    def solve(self, position: np.ndarray, quaternion: np.ndarray) -> Solution:
+        """Induced charges, forces, torques and energy at the given positions (N, 3) m and
+        quaternions (N, 4)."""
+        start = time.perf_counter()
+        patches = build_patches(
+            self.bodies, position, quaternion, self.charge, self.refine, self.layout_memo
+        )
+        self.backend.prepare(position[self.bodies.meshed], self.radius)
+        rhs = self._rhs(patches, position)
+        if self.layout_memo.get("key") == self.warm_levels.tobytes():
+            guess = patches.free_density + self.warm_bound  # same patches as last time
+        else:
+            guess = patches.free_density + self.bound_density[patches.parent]
+        plan = self.blocks.plan(patches)
+        sigma, report = gmres(
+            lambda s: plan.apply(self.backend, s), plan.precondition, rhs, guess, self.tolerance
+        )
+        self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
+        sigma = self._neutral_bound_charge(patches, sigma)
+        self.neutral_bound_density = self._coarse(patches, sigma - patches.free_density)
+        body_force, body_torque, point_force, energy = electrostatic_forces(
+            patches,
+            sigma,
+            position[self.bodies.meshed],
+            position[self.bodies.point],
+            self.charge[self.bodies.point],
+            self.backend,
+            self.eps,
+            self.external_field,
+        )
+        force, torque = np.zeros((self.count, 3)), np.zeros((self.count, 3))
+        force[self.bodies.meshed], torque[self.bodies.meshed] = body_force, body_torque
+        force[self.bodies.point] = point_force
+        return Solution(force, torque, energy, patches, sigma, report, time.perf_counter() - start)
+
+    @staticmethod
+    def _neutral_bound_charge(patches: Patches, sigma: np.ndarray) -> np.ndarray:
+        """Remove any net bound charge per body (the discretisation leaks a little; a body's
+        polarisation charge must sum to zero), spread uniformly over its surface."""
+        count = patches.body_start.size - 1
+        leak = np.bincount(
+            patches.body, weights=(sigma - patches.free_density) * patches.area, minlength=count
+        )
+        surface = np.bincount(patches.body, weights=patches.area, minlength=count)
+        return sigma - (leak / surface)[patches.body]
+
+    def _coarse(self, patches: Patches, density: np.ndarray) -> np.ndarray:
+        """(C,) area-weighted mean of a patch density over each coarse patch's children."""
+        count = self.bodies.coarse_count
+        area = np.bincount(patches.parent, weights=patches.area, minlength=count)
+        total = np.bincount(patches.parent, weights=density * patches.area, minlength=count)
+        return total / np.where(area > 0, area, 1.0)
+
+    def _store_warm_start(self, patches: Patches, sigma: np.ndarray) -> None:
+        self.warm_levels = self.layout_memo.get("levels", np.zeros(0, dtype=np.int64))
+        self.warm_bound = sigma - patches.free_density
+        self.bound_density = self._coarse(patches, self.warm_bound)

@@ -1,0 +1,101 @@
+"""The electrostatics backends by name: what `[electrostatics] backend` may say.
+
+A backend does the Coulomb sums of the boundary-element solve and of the force pass (the
+Backend protocol below; bem/solve.py and bem/forces.py call it). Built in:
+
+    direct   exact pairwise sums (numba), O(M^2)
+    fmm      fmm3dpy's Laplace FMM, run 100 times tighter than the solver tolerance, O(M)
+    proxy    direct sums between near bodies, equivalent charges between far ones
+
+and "auto", which takes `direct` up to AUTO_DIRECT_MAX charges and `proxy` above. Entries
+build their backend on demand, so this module imports nothing heavy. To add one, register a
+BackendEntry here or from any module imported before the case is validated
+(docs/architecture.md, "Add an electrostatics backend").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from edem_cli.registry import Registry
+
+AUTO = "auto"
+AUTO_DIRECT_MAX = 10_000
+"""backend = "auto" sums directly up to this many charges and with `proxy` above."""
+
+
+class Backend(Protocol):
+    """Coulomb sums in kernel units (field q (r - r_j)/(4 pi |r - r_j|^3), potential
+    q/(4 pi |r - r_j|); the caller divides by eps0 kappa_m). Sources are stored body by body:
+    body (M,) the body of each source, start (B + 1,) where each body's sources begin."""
+
+    sums_own_body: bool
+    """Whether normal_field includes the target's own body (then the caller adds only the
+    self-terms) or leaves it out (then the caller adds the body's own block)."""
+
+    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
+        """Bodies' centres (B, 3) m and bounding radii (B,) m before a solve."""
+
+    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
+        """(M,) n_i . field at each source from the other bodies' charges (and from its own
+        body's, if sums_own_body)."""
+
+    def field_potential_others(self, position, charge, body, start):
+        """Field (M, 3) and potential (M,) at each source from all other bodies' charges."""
+
+    def field_at(self, targets, sources, charge) -> np.ndarray:
+        """Field (T, 3) at targets (T, 3) from charges at a separate set of sources."""
+
+
+@dataclass(frozen=True)
+class BackendEntry:
+    """make(tolerance) builds the backend for a solve at that GMRES tolerance."""
+
+    make: Callable[[float], Backend]
+    summary: str
+
+
+BACKENDS: Registry[BackendEntry] = Registry(
+    "electrostatics backend", "electrostatics.backend", extra_names=(AUTO,)
+)
+
+
+def _direct(tolerance: float) -> Backend:
+    from edem_cli.bem.backends import DirectBackend
+
+    return DirectBackend()
+
+
+def _fmm(tolerance: float) -> Backend:
+    from edem_cli.bem.backends import FmmBackend
+
+    return FmmBackend(max(tolerance * 1e-2, 1e-14))
+
+
+def _proxy(tolerance: float) -> Backend:
+    from edem_cli.bem.proxy import ProxyBackend
+
+    return ProxyBackend()
+
+
+BACKENDS.register("direct", BackendEntry(_direct, "exact pairwise sums, O(M^2)"))
+BACKENDS.register("fmm", BackendEntry(_fmm, "fmm3dpy Laplace FMM, O(M)"))
+BACKENDS.register("proxy", BackendEntry(_proxy, "direct near, equivalent charges far"))
+
+
+def resolved_backend(name: str, charges: int) -> str:
+    """The registered backend that `name` means for this many charges ("auto": direct up to
+    AUTO_DIRECT_MAX, proxy above)."""
+    if name == AUTO:
+        return "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
+    return BACKENDS.check(name)
+
+
+def make_backend(name: str, charges: int, tolerance: float) -> Backend:
+    """The backend `name` (or what "auto" picks for this many charges) for a solve at the
+    GMRES `tolerance`."""
+    return BACKENDS[resolved_backend(name, charges)].make(tolerance)

@@ -1,1 +1,0 @@
-"""Benchmark scripts users can run: `python -m edem_cli.bench.contact`."""

@@ -1,0 +1,1 @@
+"""Benchmark scripts users can run: `python -m edem_cli.perf.contact`."""
