@@ -88,19 +88,22 @@ one charge is zero the scale is max(q1^2, q2^2) / (4 pi eps R^2). ``atol`` (N) r
 scale. RuntimeError is raised if this fails by ``max_terms`` (default 4096, where the dense
 kernel takes 134 MB).
 
-Terms and times with the default rtol = 1e-10, equal radii, q2 = 0.2 q1 (2 shared cores; the
-series converges faster than exponentially in sqrt(L), so the L/2 -> L change is far above the
-error of the returned value, typically by orders of magnitude):
+Terms L returned and wall time of the whole doubling sequence with the default rtol = 1e-10,
+equal radii, q2 = 0.2 q1 (measured on 2 shared cores; the series converges faster than
+exponentially in sqrt(L), so the returned value is typically orders of magnitude more accurate
+than the last L/2 -> L change):
 
-    gap / a   k = 2          k = 10          k = 100          conductor
-    0.01      128  (<0.01 s)  256  (0.01 s)    512 (0.02 s)     512 (0.02 s)
-    0.001     128  (<0.01 s)  512  (0.03 s)   1024 (0.15 s)    2048 (0.5 s)
-    0 (touch) 128  (<0.01 s) 1024  (0.15 s)   >4096: fails     diverges
+    gap / a     k = 2          k = 10         k = 50         k = 100        conductor
+    0.01        128 (<0.01 s)  256 (0.01 s)   512 (0.01 s)   512 (0.02 s)   512 (0.01 s)
+    0.001       128 (<0.01 s)  512 (0.02 s)  1024 (0.04 s)  1024 (0.04 s)  1024 (0.04 s)
+    0 (touch)   128 (<0.01 s) 1024 (0.04 s)  4096 (0.7 s)   not converged  diverges
 
-(the times are for the whole doubling sequence). The hardest case the tests rely on, touching
-with k = 10, needs L = 1024 and about 0.2 s. At contact the required L grows quickly with k:
-touching spheres are supported up to k of about 50 with the default max_terms; near-contact gaps
->= 0.001 a work for any k including conductors.
+The hardest case the edem tests rely on, touching spheres with k = 10, needs L = 1024 and takes
+about 0.05 s; near-contact gaps >= 0.001 a work for any k including conductors; touching spheres
+work up to k of about 50 with the default max_terms (k = 30 needs L = 4096, about 1 s).
+A very small sphere (a point charge) at distance d from the surface of a sphere of radius a
+converges only like (a / (a + d))^(2L): it needs L of about a ln(1/rtol) / (2 d) terms (4096 at
+d = 0.01 a, about 1 s), so such point charges closer than about 0.005 a are not supported.
 """
 
 from __future__ import annotations
@@ -179,7 +182,7 @@ def _check(a1: float, a2: float, k1: float, k2: float, R: float, km: float) -> N
     if not (k1 > 0 and k2 > 0 and km > 0):
         raise ValueError("permittivities must be positive")
     contact = a1 + a2
-    if R < contact * (1.0 - 1e-14):
+    if contact * (1.0 - 1e-14) > R:
         raise ValueError(f"spheres overlap: R = {R!r} < a1 + a2 = {contact!r}")
 
 
@@ -259,7 +262,8 @@ def solve(
         return PairSolution(f, u + self_energy, u, 1, 0.0, y1, y2)
     L = START_TERMS
     f_prev, u_prev, _, _ = _solve_fixed(a1, a2, k1, k2, q1, q2, R, km, L)
-    while 2 * L <= max_terms:
+    change = math.inf
+    while max_terms >= 2 * L:
         L *= 2
         f, u, y1, y2 = _solve_fixed(a1, a2, k1, k2, q1, q2, R, km, L)
         change = abs(f - f_prev)
@@ -267,7 +271,7 @@ def solve(
             return PairSolution(f, u + self_energy, u, L, change, y1, y2)
         f_prev, u_prev = f, u
     raise RuntimeError(
-        f"series not converged at {L} terms (force change {abs(f - f_prev):.3g} N, "
+        f"series not converged at {L} terms (last force change {change:.3g} N, "
         f"tolerance {atol:.3g} N); gap/a = {(R - a1 - a2) / min(a1, a2):.3g}"
     )
 
