@@ -25,3 +25,16 @@ FUSED_MULTIPLY_ADD = {"contract"}
 
 if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
     numba.config.THREADING_LAYER_PRIORITY = ["omp", "tbb", "workqueue"]
+
+
+def argument_tuple(kernel, name: str, skip: int = 0):
+    """A namedtuple class whose fields are `kernel`'s parameters (after the first `skip`), in
+    order. Call sites fill it by keyword and pass it as *arguments, so the long positional
+    signatures of the per-step kernels are written once, in their def, and two arguments of
+    the same type cannot be swapped by position. (numba's parallel loops take no tuples, so
+    the kernels themselves keep flat signatures.)"""
+    import inspect
+    from collections import namedtuple
+
+    fields = list(inspect.signature(kernel.py_func).parameters)[skip:]
+    return namedtuple(name, fields)

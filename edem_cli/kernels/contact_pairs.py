@@ -15,7 +15,7 @@ forces per particle is part of the particle pass (kernels.step).
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels import FUSED_MULTIPLY_ADD
+from edem_cli.kernels import FUSED_MULTIPLY_ADD, argument_tuple
 from edem_cli.kernels.ellipsoid_pair import (
     OVERLAPPING,
     PATHOLOGICAL,
@@ -298,6 +298,10 @@ def _pair_forces_chunks(
         chunk[c, 0] = energy_sum
         chunk[c, 1] = worst
         chunk[c, 2] = lowest
+
+
+PairForceArguments = argument_tuple(_pair_forces_chunks, "PairForceArguments", skip=2)
+"""The arguments of pair_forces_parallel and pair_forces_serial, by name."""
 
 
 @njit(cache=True)

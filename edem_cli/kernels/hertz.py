@@ -100,13 +100,18 @@ def contact_force(
                 x2 = (ft2 + eta_t * vt2) * inverse_k_t
         energy += 0.5 * k_t * (x0 * x0 + x1 * x1 + x2 * x2)
         history = (x0, x1, x2)
-    else:
+    elif model == SLIDING:
         speed = np.sqrt(vt0 * vt0 + vt1 * vt1 + vt2 * vt2)
         ft0 = ft1 = ft2 = 0.0
         if speed > 0.0:
             magnitude = min(limit, np.sqrt(m_star * k_t) * speed)
             along = -magnitude / speed
             ft0, ft1, ft2 = along * vt0, along * vt1, along * vt2
+        history = (0.0, 0.0, 0.0)
+    else:
+        # A code no branch implements (contact_laws.py and this function disagree): a
+        # non-finite force, which stops the run as diverged rather than run a wrong law.
+        ft0 = ft1 = ft2 = np.nan
         history = (0.0, 0.0, 0.0)
     force = (-f_n * n[0] + ft0, -f_n * n[1] + ft1, -f_n * n[2] + ft2)
     return force, history, energy

@@ -20,7 +20,7 @@ advance; within it the kicks take them from the gather.
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels import FUSED_MULTIPLY_ADD
+from edem_cli.kernels import FUSED_MULTIPLY_ADD, argument_tuple
 from edem_cli.kernels.candidates import motion_squared
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows
 from edem_cli.kernels.integrate import drift_rotation, kick_rotation, kick_translation
@@ -296,6 +296,11 @@ def _pass_chunks(
         results[c, WALL_DEPTH] = wall_depth
         results[c, MOTION] = motion
         results[c, NON_FINITE] = bad
+
+
+PassArguments = argument_tuple(_pass_chunks, "PassArguments", skip=5)
+"""The arguments of particle_pass_parallel and particle_pass_serial after the flags gather,
+close and open_, by name."""
 
 
 @njit(cache=True)

@@ -66,6 +66,8 @@ class ContactStage:
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
         self._pairs = None
+        self._arguments_key = None
+        self._arguments = None
         self.first_force = np.zeros((state.count, 3))
         """Per particle, the sum of the pair forces on it as first member (N)."""
         self.first_torque = np.zeros((state.count, 3))
@@ -115,43 +117,65 @@ class ContactStage:
             else kernels.pair_forces_serial
         )
         energy, worst, lowest = pair_forces(
-            pairs,
-            contacts.start_i,
-            contacts.slot_j,
-            state.position,
-            None if self.spheres_only else rotation,
-            state.velocity,
-            omega_inertial,
-            state.semi_axes,
-            self.inverse_semi_axes,
-            self.bounding,
-            self.is_sphere,
-            self.inverse_smallest,
-            state.mass,
-            state.material,
-            sim.e_star,
-            sim.g_star,
-            self.tangential_damping,
-            self.box,
-            sim.periodic,
-            sim.damping,
-            sim.friction,
-            sim.dt,
-            sim.friction_model,
-            contacts.tau1,
-            contacts.tau2,
-            contacts.history,
-            self.second_force,
-            self.second_torque,
-            self.overlap,
-            self.status,
-            self.first_force,
-            self.first_torque,
-            self.chunk,
+            *self.arguments(state, contacts, rotation, omega_inertial)
         )
         if len(pairs) and (lowest < 0 or worst > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
         return energy
+
+    def arguments(
+        self,
+        state: ParticleState,
+        contacts: ContactList,
+        rotation: np.ndarray,
+        omega_inertial: np.ndarray,
+    ) -> kernels.PairForceArguments:
+        """The pair kernel's arguments for this state and list, by name (kept between calls
+        while the list and the slots stay the same arrays: the state's arrays change in
+        place, and building the tuple would cost a small system several microseconds)."""
+        key = (contacts.pairs, contacts.tau1, self.overlap, state, rotation, omega_inertial)
+        if self._arguments_key is not None and all(
+            a is b for a, b in zip(key, self._arguments_key)
+        ):
+            return self._arguments
+        sim = self.sim
+        self._arguments_key = key
+        self._arguments = kernels.PairForceArguments(
+            pairs=contacts.pairs,
+            start_i=contacts.start_i,
+            slot_j=contacts.slot_j,
+            position=state.position,
+            rotation=None if self.spheres_only else rotation,
+            velocity=state.velocity,
+            omega_in=omega_inertial,
+            semi_axes=state.semi_axes,
+            inverse_semi_axes=self.inverse_semi_axes,
+            bounding=self.bounding,
+            is_sphere=self.is_sphere,
+            inverse_smallest=self.inverse_smallest,
+            mass=state.mass,
+            material=state.material,
+            e_star=sim.e_star,
+            g_star=sim.g_star,
+            tangential_damping=self.tangential_damping,
+            box_length=self.box,
+            periodic=sim.periodic,
+            alpha=sim.damping,
+            mu=sim.friction,
+            dt=sim.dt,
+            model=sim.friction_model,
+            tau1=contacts.tau1,
+            tau2=contacts.tau2,
+            history=contacts.history,
+            second_force=self.second_force,
+            second_torque=self.second_torque,
+            overlap=self.overlap,
+            status=self.status,
+            first_force=self.first_force,
+            first_torque=self.first_torque,
+            chunk=self.chunk,
+        )
+        return self._arguments
 
     def raise_wall_penetration(self, state: ParticleState) -> None:
         """Raise SimulationDiverged for the particle deepest in a wall, relative to its

@@ -43,6 +43,8 @@ class ParticlePass:
             if state.count >= PARALLEL_FROM
             else kernels.particle_pass_serial
         )
+        self._arguments_key = None
+        self._arguments = None
         self.refresh_frames(state)
 
     def refresh_frames(self, state: ParticleState) -> None:
@@ -54,55 +56,65 @@ class ParticlePass:
     ) -> None:
         """One pass: gather (pair forces, walls, totals), close (second half-kick), open (first
         half-kick of the next step and the drift), in that order per particle."""
-        sim, pairs = self.sim, self.contact
-        self.totals = self.kernel(
-            gather,
-            close,
-            open_,
-            sim.dt,
-            pairs.first_force,
-            pairs.first_torque,
-            contacts.start_j,
-            pairs.second_force,
-            pairs.second_torque,
-            sim.wall_point if len(sim.wall_point) else None,
-            sim.wall_normal,
-            sim.wall_material,
-            sim.e_star,
-            sim.g_star,
-            pairs.tangential_damping,
-            sim.damping,
-            sim.friction,
-            sim.friction_model,
-            contacts.wall_history,
-            self.wall_load,
-            state.position,
-            state.quaternion,
-            state.velocity,
-            state.omega_body,
-            state.semi_axes,
-            pairs.smallest,
-            state.mass,
-            state.inertia,
-            self.inverse_mass,
-            self.inverse_inertia,
-            state.material,
-            sim.gravity,
-            state.force_electric,
-            state.torque_electric,
-            state.force_contact,
-            state.torque_contact,
-            self.total_force,
-            self.total_torque,
-            self.rotation,
-            self.omega_inertial,
-            contacts.reference,
-            contacts.reference_quaternion,
-            pairs.rotation_reach,
-            pairs.box,
-            sim.periodic,
-            self.results,
+        self.totals = self.kernel(gather, close, open_, *self.arguments(state, contacts))
+
+    def arguments(self, state: ParticleState, contacts: ContactList) -> kernels.PassArguments:
+        """The pass kernel's arguments after its three flags, by name (kept while the list's
+        arrays stay the same: the state's arrays change in place)."""
+        pairs = self.contact
+        key = (contacts.start_j, contacts.reference, pairs.second_force, state)
+        if self._arguments_key is not None and all(
+            a is b for a, b in zip(key, self._arguments_key)
+        ):
+            return self._arguments
+        sim = self.sim
+        self._arguments_key = key
+        self._arguments = kernels.PassArguments(
+            dt=sim.dt,
+            first_force=pairs.first_force,
+            first_torque=pairs.first_torque,
+            start_j=contacts.start_j,
+            second_force=pairs.second_force,
+            second_torque=pairs.second_torque,
+            wall_point=sim.wall_point if len(sim.wall_point) else None,
+            wall_normal=sim.wall_normal,
+            wall_material=sim.wall_material,
+            e_star=sim.e_star,
+            g_star=sim.g_star,
+            tangential_damping=pairs.tangential_damping,
+            alpha=sim.damping,
+            mu=sim.friction,
+            model=sim.friction_model,
+            wall_history=contacts.wall_history,
+            wall_load=self.wall_load,
+            position=state.position,
+            quaternion=state.quaternion,
+            velocity=state.velocity,
+            omega_body=state.omega_body,
+            semi_axes=state.semi_axes,
+            smallest=pairs.smallest,
+            mass=state.mass,
+            inertia=state.inertia,
+            inverse_mass=self.inverse_mass,
+            inverse_inertia=self.inverse_inertia,
+            material=state.material,
+            gravity=sim.gravity,
+            force_electric=state.force_electric,
+            torque_electric=state.torque_electric,
+            force_contact=state.force_contact,
+            torque_contact=state.torque_contact,
+            total_force=self.total_force,
+            total_torque=self.total_torque,
+            rotation=self.rotation,
+            omega_inertial=self.omega_inertial,
+            reference=contacts.reference,
+            reference_quaternion=contacts.reference_quaternion,
+            rotation_reach=pairs.rotation_reach,
+            box_length=pairs.box,
+            periodic=sim.periodic,
+            results=self.results,
         )
+        return self._arguments
 
     def wall_energy(self) -> float:
         """Elastic energy of the wall contacts of the last gathering pass (J)."""

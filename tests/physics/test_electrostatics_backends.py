@@ -23,6 +23,7 @@ from electrostatics_helpers import (
 )
 
 from edem_cli.bem.backends import DirectBackend, FmmBackend
+from edem_cli.bem.registry import BACKENDS
 
 KM = 1.5
 FIELD = np.array([1.0e5, -2.0e5, 5.0e4])
@@ -56,7 +57,7 @@ def all_backends():
             backend=backend,
             patches_per_unit_sphere=150,
         )[1]
-        for backend in ("direct", "fmm", "proxy")
+        for backend in BACKENDS.names()
     }
 
 
@@ -146,8 +147,9 @@ def test_direct_solution_matches_a_dense_solve():
     assert np.abs(sol.force[2] - expected).max() < 1e-6 * np.abs(expected).max()
 
 
-@pytest.mark.parametrize("backend", ["fmm", "proxy"])
+@pytest.mark.parametrize("backend", BACKENDS.names())
 def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
+    """Every registered backend (bem/registry.py) gives the direct backend's solution."""
     direct, other = all_backends["direct"], all_backends[backend]
     assert direct.report.converged and other.report.converged
     assert direct.patches.count == other.patches.count

@@ -70,7 +70,6 @@ def _pair_outputs(stepper, kernel, rotation):
         stepper.contact,
         stepper.particles,
     )
-    sim = stepper.sim
     out = [
         contact.second_force.copy(),
         contact.second_torque.copy(),
@@ -81,34 +80,17 @@ def _pair_outputs(stepper, kernel, rotation):
         np.empty_like(contact.chunk),
     ]
     tau1, tau2, history = contacts.tau1.copy(), contacts.tau2.copy(), contacts.history.copy()
+    arguments = contact.arguments(state, contacts, particles.rotation, particles.omega_inertial)
+    names = ("second_force", "second_torque", "overlap", "status")
+    names += ("first_force", "first_torque", "chunk")
     kernel(
-        contacts.pairs,
-        contacts.start_i,
-        contacts.slot_j,
-        state.position,
-        rotation,
-        state.velocity,
-        particles.omega_inertial,
-        state.semi_axes,
-        contact.inverse_semi_axes,
-        contact.bounding,
-        contact.is_sphere,
-        contact.inverse_smallest,
-        state.mass,
-        state.material,
-        sim.e_star,
-        sim.g_star,
-        contact.tangential_damping,
-        contact.box,
-        sim.periodic,
-        sim.damping,
-        sim.friction,
-        sim.dt,
-        sim.friction_model,
-        tau1,
-        tau2,
-        history,
-        *out,
+        *arguments._replace(
+            rotation=rotation,
+            tau1=tau1,
+            tau2=tau2,
+            history=history,
+            **dict(zip(names, out)),
+        )
     )
     return [*out, tau1, tau2, history]
 
@@ -116,13 +98,7 @@ def _pair_outputs(stepper, kernel, rotation):
 def _pass_outputs(stepper, kernel, wall_point):
     """Everything a fused particle pass writes, from copies of the state, with the given wall
     points (or None)."""
-    state, contacts, contact, particles = (
-        stepper.state,
-        stepper.contacts,
-        stepper.contact,
-        stepper.particles,
-    )
-    sim = stepper.sim
+    state, contacts, particles = stepper.state, stepper.contacts, stepper.particles
     copies = {
         name: getattr(state, name).copy()
         for name in (
@@ -138,52 +114,18 @@ def _pass_outputs(stepper, kernel, wall_point):
     totals = particles.total_force.copy(), particles.total_torque.copy()
     frames = particles.rotation.copy(), particles.omega_inertial.copy()
     results = np.zeros_like(particles.results)
-    kernel(
-        True,
-        True,
-        True,
-        sim.dt,
-        contact.first_force,
-        contact.first_torque,
-        contacts.start_j,
-        contact.second_force,
-        contact.second_torque,
-        wall_point,
-        sim.wall_normal,
-        sim.wall_material,
-        sim.e_star,
-        sim.g_star,
-        contact.tangential_damping,
-        sim.damping,
-        sim.friction,
-        sim.friction_model,
-        wall_history,
-        particles.wall_load.copy(),
-        copies["position"],
-        copies["quaternion"],
-        copies["velocity"],
-        copies["omega_body"],
-        state.semi_axes,
-        contact.smallest,
-        state.mass,
-        state.inertia,
-        particles.inverse_mass,
-        particles.inverse_inertia,
-        state.material,
-        sim.gravity,
-        state.force_electric,
-        state.torque_electric,
-        copies["force_contact"],
-        copies["torque_contact"],
-        *totals,
-        *frames,
-        contacts.reference,
-        contacts.reference_quaternion,
-        contact.rotation_reach,
-        contact.box,
-        sim.periodic,
-        results,
+    arguments = particles.arguments(state, contacts)._replace(
+        wall_point=wall_point,
+        wall_history=wall_history,
+        wall_load=particles.wall_load.copy(),
+        total_force=totals[0],
+        total_torque=totals[1],
+        rotation=frames[0],
+        omega_inertial=frames[1],
+        results=results,
+        **copies,
     )
+    kernel(True, True, True, *arguments)
     return [*list(copies.values()), wall_history, *totals, *frames, results]
 
 

@@ -8,6 +8,7 @@ from edem_cli.bem.backends import DirectBackend, FmmBackend
 from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.bem.layout import build_patches
 from edem_cli.bem.proxy import ProxyBackend
+from edem_cli.bem.registry import BACKENDS
 from edem_cli.kernels.quaternion import from_euler
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
@@ -79,7 +80,7 @@ def test_fast_backends_match_direct(patch_set, backend):
     assert np.abs(potential - exact_potential).max() <= 1e-6 * np.abs(exact_potential).max()
 
 
-@pytest.mark.parametrize("backend", ["proxy", "fmm"])
+@pytest.mark.parametrize("backend", BACKENDS.names())
 def test_solutions_agree_across_backends(backend):
     semi, position, quaternion, charge = _bodies(count=8, spacing=2.6e-3)
     field = np.array([0.0, 1e5, 0.0])
