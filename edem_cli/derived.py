@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 RAYLEIGH_FRACTION = 1.0 / 20.0
-"""dt = "auto" takes at most this fraction of the Rayleigh time (PHYSICS.md section 4) ..."""
+"""dt = "auto" takes at most this fraction of the Rayleigh time (docs/physics.md section 4) ..."""
 CONTACT_FRACTION = 1.0 / 50.0
 """... and at most this fraction of the Hertz contact time at the largest impact speed."""
 
@@ -29,7 +29,7 @@ def ellipsoid_inertia(semi_axes: np.ndarray, mass: np.ndarray) -> np.ndarray:
 
 def rayleigh_time(smallest_semi_axis, density, youngs_modulus, poisson_ratio):
     """Rayleigh-wave crossing time pi R sqrt(rho/G) / (0.1631 nu + 0.8766) (s), with the shear
-    modulus G = E / (2 (1 + nu)) and R the smallest semi-axis (PHYSICS.md section 4). Scalars
+    modulus G = E / (2 (1 + nu)) and R the smallest semi-axis (docs/physics.md section 4). Scalars
     or arrays of one shape."""
     shear = youngs_modulus / (2.0 * (1.0 + poisson_ratio))
     return np.pi * smallest_semi_axis * np.sqrt(density / shear) / (0.1631 * poisson_ratio + 0.8766)
@@ -39,7 +39,7 @@ def effective_moduli(
     youngs_modulus: np.ndarray, poisson_ratio: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray]:
     """Pair tables (M, M) of E* and G* (Pa) for M materials:
-    1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j (PHYSICS.md section 4);
+    1/E* = (1 - nu_i^2)/E_i + (1 - nu_j^2)/E_j (docs/physics.md section 4);
     1/G* = (2 - nu_i)/G_i + (2 - nu_j)/G_j with G = E / (2 (1 + nu)) (Mindlin)."""
     e_term = (1.0 - poisson_ratio**2) / youngs_modulus
     g_term = (2.0 - poisson_ratio) * 2.0 * (1.0 + poisson_ratio) / youngs_modulus

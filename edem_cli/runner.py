@@ -1,6 +1,6 @@
 """`edem run`: run folder, writers, checkpoints, resume and interruption around the Stepper.
 
-Run folder (DESIGN.md, "Contracts: run folder"): case.toml (resolved case), trajectory.h5,
+Run folder (docs/architecture.md, section 6): case.toml (resolved case), trajectory.h5,
 checkpoint.h5, log.txt. Frames are written at step 0, every `output_every` steps and at the
 last step; checkpoints every `checkpoint_every` steps, at the end and on interruption.
 """

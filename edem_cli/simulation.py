@@ -40,7 +40,7 @@ class Simulation:
     g_star: np.ndarray
     """(M, M) Pa: 1/G* = (2 - nu_m)/G_m + (2 - nu_n)/G_n with G = chi E / (2 (1 + nu))."""
     damping: float
-    """alpha(e) of PHYSICS.md section 4."""
+    """alpha(e) of docs/physics.md section 4."""
     friction: float
     normal_model: int
     """Kernel code of the normal contact law (contact_laws.NORMAL_LAWS)."""

@@ -1,4 +1,4 @@
-"""The particle state: one struct of float64 arrays (DESIGN.md rule 2)."""
+"""The particle state: one struct of float64 arrays (docs/architecture.md, rule 2)."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ class ParticleState:
     Dynamic:
         position (N, 3) m: centroid.
         quaternion (N, 4): (x, y, z, w), scalar last, |q| = 1; R(q) is the passive
-            inertial-to-particle rotation, x_p = R (x_in - x_c) (PHYSICS.md section 1).
+            inertial-to-particle rotation, x_p = R (x_in - x_c) (docs/physics.md section 1).
         velocity (N, 3) m/s.
         omega_body (N, 3) rad/s: angular velocity in the PARTICLE frame (Omega of draft
             eq. 2.6); the inertial one is R^T Omega (`angular_velocity_inertial`).

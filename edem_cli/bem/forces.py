@@ -1,4 +1,5 @@
-"""Electrostatic forces, torques and energy from a solved surface charge (PHYSICS.md section 5).
+"""Electrostatic forces, torques and energy from a solved surface charge (docs/physics.md
+section 5).
 
 Medium-scaled form (eps = eps0 kappa_m; free charges with their real values). On meshed body b
 with patch charges q_i = sigma_i a_i at r_i,

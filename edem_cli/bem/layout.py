@@ -1,6 +1,6 @@
 """Which bodies carry patches, and the patch set of one boundary-element solve.
 
-Bodies (PHYSICS.md section 5, medium-scaled form, kt = kappa_p / kappa_m):
+Bodies (docs/physics.md section 5, medium-scaled form, kt = kappa_p / kappa_m):
 - a sphere with kt = 1 and a charge is a point charge at its centre: a uniform shell in a
   medium of its own permittivity is exactly a point charge outside it, and the force on it is
   q E(centre) by the mean-value property of the field of outside sources;
@@ -114,7 +114,7 @@ class Patches:
     """The patches of one solve, stored body by body (SI, inertial frame).
 
     position, normal (M, 3); area (M,) m^2; self_term (M,) = H sqrt(a/pi)/4, the principal-value
-    normal field of a patch's own uniform charge per unit density (PHYSICS.md section 5);
+    normal field of a patch's own uniform charge per unit density (docs/physics.md section 5);
     body (M,) meshed-body index, body_start (B + 1,); parent (M,) the coarse patch each patch
     is (or is a child of); kbar = (kt + 1)/2 and dkappa = 1 - kt (M,); free_density (M,) C/m^2,
     the body's free charge spread uniformly."""

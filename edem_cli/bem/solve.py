@@ -1,7 +1,7 @@
 """The boundary-element system for the total surface charge and its GMRES solve.
 
 With sigma = sigma_f + sigma_b the total density on each patch, the corrected equation of
-PHYSICS.md section 5 (medium-scaled form: kt = kappa_p/kappa_m, kbar = (kt + 1)/2,
+docs/physics.md section 5 (medium-scaled form: kt = kappa_p/kappa_m, kbar = (kt + 1)/2,
 dkappa = 1 - kt, eps = eps0 kappa_m) plus kbar sigma_f + dkappa eps E_f . n on both sides is
 
     kbar_i sigma_i + dkappa_i [ sum_{j != i} n_i . I_ij a_j sigma_j + s_i sigma_i ]

@@ -1,4 +1,4 @@
-"""Pydantic models of the case file (DESIGN.md, "Contracts: case file").
+"""Pydantic models of the case file (docs/architecture.md, section 6).
 
 Every model is strict (unknown keys are errors), frozen and in SI units. Physical ranges are
 enforced here so that nothing downstream has to re-check them: lengths, densities and moduli

@@ -1,4 +1,5 @@
-"""Checkpoints: the complete state needed to continue a run bit for bit (DESIGN.md rule 5).
+"""Checkpoints: the complete state needed to continue a run bit for bit (docs/architecture.md,
+rule 5).
 
 `checkpoint.h5` holds every array of the ParticleState, one group per stage that keeps state
 between steps (`contacts`: the contact list with its history; `electrostatics`: the warm start

@@ -1,5 +1,5 @@
 """The run folder's rules: never overwrite silently, resume only a matching run, and check
-everything before the first byte is written (DESIGN.md, "Contracts: run folder")."""
+everything before the first byte is written (docs/architecture.md, section 6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The trajectory file `trajectory.h5` (DESIGN.md, "Contracts: trajectory file").
+"""The trajectory file `trajectory.h5` (docs/architecture.md, section 6).
 
 Layout (SI units, float64): root attributes format, format_version, edem_version, case_toml,
 dt; particles/{semi_axes, mass, inertia, charge, permittivity, material}; frames/step (T,),
@@ -11,7 +11,7 @@ With `[electrostatics] write_surface_charge`, also surface/mesh_<k>/{vertices (V
 of 1; surface/{particle, mesh, scale, patch_start}: for each meshed particle its index, its mesh
 k, the scale (m) to multiply the vertices by, and where its patches start in
 frames/surface_charge (T, C), the total (free + induced) charge density of every patch, C/m^2.
-A patch's position is R(q)^T scale vertex + x_c (PHYSICS.md section 1).
+A patch's position is R(q)^T scale vertex + x_c (docs/physics.md section 1).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""numba kernels: arrays and floats in, arrays out (DESIGN.md).
+"""numba kernels: arrays and floats in, arrays out (docs/architecture.md, rule 1).
 
 Thread pool. numba picks the first threading layer it can load from
 THREADING_LAYER_PRIORITY. GNU OpenMP goes first here: its threads spin briefly between
@@ -12,8 +12,9 @@ NUMBA_THREADING_LAYER or NUMBA_THREADING_LAYER_PRIORITY in the environment alway
 Fused multiply-add. The per-step contact and particle kernels compile with FUSED_MULTIPLY_ADD,
 which lets LLVM contract a * b + c into one FMA instruction (one rounding instead of two). It
 changes no order of operations, so the same machine and thread count still give the same bits
-(rule 8); on this 2-core machine it makes those kernels 9% faster. No other fast-math flag is
-used: nnan/ninf would drop the non-finite checks, and reassociation would change sums.
+(docs/architecture.md, rule 8); on this 2-core machine it makes those kernels 9% faster. No
+other fast-math flag is used: nnan/ninf would drop the non-finite checks, and reassociation
+would change sums.
 """
 
 import os

@@ -3,9 +3,9 @@
 Pairs are processed in parallel, in chunks of whole particles (the list is sorted by the first
 member i): each pair writes only its own slots, and each particle the sums over the pairs in
 which it is the first member. The particle pass adds the pairs in which it is the second,
-also in the fixed order of the pair list (DESIGN.md rule 8), so the result does not depend
-on the thread count. Force on i is F, on j exactly -F, both applied at the
-common contact point x_C: M_i = (x_C - x_i) x F, M_j = (x_C - x_j) x (-F) (PHYSICS.md sec. 3).
+also in the fixed order of the pair list (docs/architecture.md, rule 8), so the result does
+not depend on the thread count. Force on i is F, on j exactly -F, both applied at the common
+contact point x_C: M_i = (x_C - x_i) x F, M_j = (x_C - x_j) x (-F) (docs/physics.md section 3).
 Reductions (energy, worst overlap) are per fixed chunk of the list, summed in chunk order.
 Orientations come in as rotation rows, (N, 9) row-major R(q), computed once per step.
 Helpers take and return tuples, never arrays (see kernels.integrate). The gather of pair

@@ -1,4 +1,4 @@
-"""Direct Coulomb sums for the boundary-element solve (PHYSICS.md section 5).
+"""Direct Coulomb sums for the boundary-element solve (docs/physics.md section 5).
 
 Kernel units: a charge q_j at r_j gives the field q_j (r - r_j) / (4 pi |r - r_j|^3) and the
 potential q_j / (4 pi |r - r_j|); divide by eps = eps0 kappa_m for SI (V/m, V). Charges are
@@ -7,7 +7,7 @@ one's body. Every sum runs either over the target's OWN body (own=True) or over 
 bodies (own=False); a source at the target's own position (its own patch) is skipped, the
 patch self-terms being added by the caller. Coordinates come as separate x, y, z arrays so the
 inner loops vectorise. Each target is summed by one thread in source order, so the results do
-not depend on the thread count (DESIGN.md rule 8).
+not depend on the thread count (docs/architecture.md, rule 8).
 """
 
 import numpy as np

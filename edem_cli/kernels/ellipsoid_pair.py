@@ -1,6 +1,6 @@
 """Narrow phase for two ellipsoids: separation test, contact points, normal, overlap, curvature.
 
-Geometry (PHYSICS.md sections 2-3). Work in the scaled frame of ellipsoid 1,
+Geometry (docs/physics.md sections 2-3). Work in the scaled frame of ellipsoid 1,
 y = diag(1/a1) R1 (x - c1), where ellipsoid 1 is the unit sphere, Q1 = diag(1, 1, 1, -1), and
 ellipsoid 2 is P2(y) = y^T A y + 2 u^T y + w (A positive definite). The map is affine, so the
 signs of det(lambda Q1 + Q2) and the tangency of level surfaces are unchanged by it.
@@ -229,7 +229,7 @@ def level_surface_root(a, u, w, tau_guess, certify):
 @njit(cache=True, inline="always")
 def mean_curvature(p, s):
     """Mean curvature (1/m) of the ellipsoid surface at particle-frame point p (draft
-    eq. 2.32 in the form of PHYSICS.md section 4):
+    eq. 2.32 in the form of docs/physics.md section 4):
     H = h^3 (a^2 + b^2 + c^2 - x^2 - y^2 - z^2) / (2 a^2 b^2 c^2),
     h = (x^2/a^4 + y^2/b^4 + z^2/c^4)^(-1/2)."""
     a2, b2, c2 = s[0] * s[0], s[1] * s[1], s[2] * s[2]
@@ -305,7 +305,7 @@ def pair_contact(q1, s1, q2, s2, d, tau1_guess, tau2_guess):
     Returns (status, overlap delta (m), normal n from 1 to 2, contact point x_C - c1 (m),
     H1, H2 (1/m), tau1, tau2). status is OVERLAPPING, SEPARATED, or PATHOLOGICAL (a centre
     inside the other body); the geometry is only meaningful when OVERLAPPING.
-    x_C = (x_C,1 + x_C,2)/2 and delta = |x_C,1 - x_C,2| (PHYSICS.md section 3)."""
+    x_C = (x_C,1 + x_C,2)/2 and delta = |x_C,1 - x_C,2| (docs/physics.md section 3)."""
     return pair_contact_rows(
         rotation_rows(q1), s1, rotation_rows(q2), s2, d, tau1_guess, tau2_guess
     )

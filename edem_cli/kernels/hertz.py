@@ -1,4 +1,4 @@
-"""Hertz normal force with damping, and regularised Coulomb friction (PHYSICS.md section 4).
+"""Hertz normal force with damping, and regularised Coulomb friction (docs/physics.md section 4).
 
 Normal (overlap delta > 0, unit normal n from body i to body j, v_n = (v_C,i - v_C,j) . n,
 positive when approaching):

@@ -1,4 +1,5 @@
-"""Velocity Verlet for translation and a symplectic splitting for rotation (PHYSICS.md sec. 1).
+"""Velocity Verlet for translation and a symplectic splitting for rotation (docs/physics.md
+section 1).
 
 Rotation follows the free-rigid-body splitting of NO_SQUISH (Miller et al. 2002, J. Chem.
 Phys. 116, 8649) written for body angular momentum Pi = I Omega (particle frame):

@@ -1,4 +1,4 @@
-"""Quaternion algebra (PHYSICS.md section 1). Quaternions are (x, y, z, w), scalar last.
+"""Quaternion algebra (docs/physics.md section 1). Quaternions are (x, y, z, w), scalar last.
 
 Conventions: R(q) is the PASSIVE inertial-to-particle matrix of draft eq. 2.4,
 x_p = R (x_in - x_c); its transpose is the active rotation taking particle axes to the

@@ -1,6 +1,6 @@
 """The per-particle pass of a time step: everything between two pair-force evaluations.
 
-Velocity Verlet with velocity-dependent contact forces (PHYSICS.md section 1, stepper.py)
+Velocity Verlet with velocity-dependent contact forces (docs/physics.md section 1, stepper.py)
 needs, per particle and with no coupling between particles,
 
     gather   F = sum of pair forces (pair-list order) + wall forces + electric force (held)

@@ -1,4 +1,4 @@
-"""Ellipsoid surface meshes for the boundary-element solver (PHYSICS.md section 6).
+"""Ellipsoid surface meshes for the boundary-element solver (docs/physics.md section 6).
 
 One mesh per distinct shape x^2/a^2 + y^2/b^2 + z^2/c^2 = 1, in the particle frame, made
 DistMesh-style (Persson & Strang 2004; see distmesh.py). Each triangle is one patch: its

@@ -4,8 +4,9 @@ The stage owns state.force_electric and state.torque_electric and returns the el
 energy (J). It solves at step 0 and then every `update_every` steps; in between the forces,
 torques and energy of the last solve are held. When `[contact] stiffness_scale` = chi < 1,
 every electrostatic force, torque and energy is multiplied by chi^(2/5) (draft eq. B6,
-PHYSICS.md section 7), at all separations: that keeps the dimensionless electrostatic force
-of a contact unchanged, while the approach from afar is sped up by the same factor.
+docs/physics.md section 7), at all separations: that keeps the dimensionless electrostatic force
+of a contact unchanged, while far from contact the long-range force is weaker by the same
+factor than with the original charges (the approach from afar takes longer).
 """
 
 from __future__ import annotations

@@ -1,7 +1,7 @@
 """Integrate stage: the per-particle pass of a step (kernels.step) and what it keeps.
 
 Velocity Verlet for translation and the NO_SQUISH-style splitting for rotation
-(kernels.integrate, PHYSICS.md section 1). The pass also gathers the pair forces per particle,
+(kernels.integrate, docs/physics.md section 1). The pass also gathers the pair forces per particle,
 adds the walls, and refreshes the per-particle frames (rotation rows, inertial angular
 velocity) that the next pair evaluation reads.
 """

@@ -1,4 +1,4 @@
-"""The `edem validate` benchmark cases (draft Appendix A.1, A.2 and B; PHYSICS.md section 7).
+"""The `edem validate` benchmark cases (draft Appendix A.1, A.2 and B; docs/physics.md section 7).
 
 One module per benchmark, each with build, reference, compare, plot and run(out, quick):
 

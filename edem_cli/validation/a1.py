@@ -2,7 +2,7 @@
 
 Checked quantity: the interaction energy U of a charge q at distance d from the surface of a
 neutral sphere (radius R, relative permittivity kappa_p) in a medium kappa_m, normalised by
-U0 = q^2 / (eps0 kappa_m R), against the corrected series of PHYSICS.md section 7
+U0 = q^2 / (eps0 kappa_m R), against the corrected series of docs/physics.md section 7
 (references.point_charge_sphere_energy):
 
     U/U0 = 1/(8 pi) sum_{n>=1} n (1 - kt) / ((1 + kt) n + 1) (R/(R + d))^(2n+2),  kt = kp/km.
@@ -153,7 +153,7 @@ def plot(out: Path, graded: list[dict], convergence: dict[str, list[dict]]) -> s
         curve,
         reference(curve, KAPPA_P, KAPPA_M)[0],
         "k-",
-        label=f"series (PHYSICS.md 7), $\\kappa_p/\\kappa_m$ = {KAPPA_P / KAPPA_M:g}",
+        label=f"corrected series, $\\kappa_p/\\kappa_m$ = {KAPPA_P / KAPPA_M:g}",
     )
     for kappa_m, marker in ((1.0, "o"), (2.0, "x")):
         rows = [r for r in graded if r["kappa_m"] == kappa_m]

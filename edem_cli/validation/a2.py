@@ -3,14 +3,14 @@ A.2, Fig. 2 and Table 1).
 
 Checked quantity: the torque M on the spheroid b = c, a = 1..8 b, kappa_p = 2.5, kappa_m = 1,
 in E = E0 (1, 1, 1) (particle frame), against Jones (1995) with the corrected denominator of
-PHYSICS.md section 7 (references.ellipsoid_torque):
+docs/physics.md section 7 (references.ellipsoid_torque):
 
     M_x = (4 pi eps_m abc / 3) (kt - 1)^2 (L_z - L_y) E_y E_z / ([1 + (kt-1) L_y][1 + (kt-1) L_z])
 
 and cyclic, eps_m = eps0 kappa_m, L_k the depolarisation factors. The draft's eq. (A2) drops
 the "1 +" of the second bracket. Normalisation: M_hat = M / (eps_m b^3 E0^2), which makes the
-PHYSICS.md reference values (|M_y| = |M_z| = 2.21272 at a = 2 ... 19.13287 at a = 8) directly
-comparable.
+reference values of docs/physics.md section 7 (|M_y| = |M_z| = 2.21272 at a = 2 ... 19.13287
+at a = 8) directly comparable.
 
 edem side: edem_cli.bem.InducedCharge with the case-file defaults, 956 patches per unit
 sphere (the mesh scales the count with the surface area: Table 1), the run's mesh cache. The
@@ -138,7 +138,7 @@ def plot(out: Path, rows: list[dict]) -> str:
         curve,
         np.abs(normalised_reference(curve, KAPPA_P, KAPPA_M)[:, 1]),
         "k-",
-        label="Jones (1995), PHYSICS.md 7",
+        label="Jones (1995)",
     )
     for kappa_m, markers in ((1.0, ("o", "s")), (2.0, ("x", "+"))):
         sel = [r for r in rows if r["kappa_m"] == kappa_m]

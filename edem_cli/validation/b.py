@@ -1,5 +1,5 @@
 """Benchmark B: reduced contact stiffness with and without the chi^(2/5) electrostatic
-correction (draft Appendix B, Figs. 3 and 4; PHYSICS.md section 7).
+correction (draft Appendix B, Figs. 3 and 4; docs/physics.md section 7).
 
 Two oppositely charged spheres (radius R = 0.5 mm, glass-like: 2500 kg/m^3, E = 70 GPa,
 nu = 0.25, e = 0.9, frictionless) collide head-on at relative speed v0 = 0.1 m/s. Their
@@ -62,7 +62,7 @@ DEVIATIONS = ("max_overlap_deviation", "max_velocity_deviation")
 
 def scales(chi: float) -> dict[str, float]:
     """Reduced mass m* = m/2 (kg), E* = chi E / (2 (1 - nu^2)) (Pa), R* = R/2 (m) of the
-    pair, and delta0 (m), t0 (s), F0 = m* v0^2/delta0 (N) of PHYSICS.md section 7."""
+    pair, and delta0 (m), t0 (s), F0 = m* v0^2/delta0 (N) of docs/physics.md section 7."""
     m_star = 4.0 / 3.0 * math.pi * RADIUS**3 * DENSITY / 2.0
     e_star = chi * YOUNGS / (2.0 * (1.0 - POISSON**2))
     r_star = RADIUS / 2.0
@@ -158,8 +158,8 @@ def simulate(data: dict, unmodified: bool = False) -> dict:
 
 
 def alpha(restitution: float) -> float:
-    """Damping ratio with e exact for Hertz: -sqrt(5) ln e / sqrt(pi^2 + ln^2 e) (PHYSICS.md
-    section 4), written out here independently of edem's kernels."""
+    """Damping ratio with e exact for Hertz: -sqrt(5) ln e / sqrt(pi^2 + ln^2 e)
+    (docs/physics.md section 4), written out here independently of edem's kernels."""
     log_e = math.log(restitution)
     return -math.sqrt(5.0) * log_e / math.sqrt(math.pi**2 + log_e**2)
 

@@ -1,4 +1,4 @@
-"""Closed-form references for the electrostatics benchmarks (PHYSICS.md sections 5 and 7).
+"""Closed-form references for the electrostatics benchmarks (docs/physics.md sections 5 and 7).
 
 Independent of the rest of edem (numpy and scipy, and the constant eps0). SI units throughout.
 """
@@ -46,7 +46,7 @@ def point_charge_sphere_energy(q, d, radius, kappa_p, kappa_m):
     U = q^2/(8 pi eps0 kappa_m R) sum_{n>=1} n (1 - kt)/((1 + kt) n + 1) (R/(R + d))^(2n+2),
     kt = kappa_p/kappa_m; q (C), d (m) from the sphere SURFACE (scalar or array), R (m).
     U = (1/2) q phi_induced at the charge (Legendre expansion of the exterior problem);
-    PHYSICS.md section 7, benchmark A.1 (corrected series). Relative truncation < 1e-12.
+    docs/physics.md section 7, benchmark A.1 (corrected series). Relative truncation < 1e-12.
     """
     s_u, _ = _sphere_series(d, radius, kappa_p, kappa_m)
     u = q**2 / (8.0 * np.pi * VACUUM_PERMITTIVITY * kappa_m * radius) * s_u
@@ -57,7 +57,7 @@ def point_charge_sphere_force(q, d, radius, kappa_p, kappa_m):
     """Radial force F (N) on the point charge of `point_charge_sphere_energy`; > 0 repulsive.
 
     F = -dU/dd = q^2/(8 pi eps0 kappa_m R (R + d)) sum_{n>=1} (2n+2) n (1 - kt)/((1 + kt) n + 1)
-    (R/(R + d))^(2n+2), the series differentiated term by term (PHYSICS.md section 7, A.1).
+    (R/(R + d))^(2n+2), the series differentiated term by term (docs/physics.md section 7, A.1).
     Attractive (F < 0) for kappa_p > kappa_m.
     """
     _, s_f = _sphere_series(d, radius, kappa_p, kappa_m)
@@ -87,7 +87,7 @@ def ellipsoid_dipole(semi_axes, kappa_p, kappa_m, field):
 
     p_k = 4 pi eps_m (abc/3) (kt - 1)/(1 + (kt - 1) L_k) E_k, eps_m = eps0 kappa_m,
     kt = kappa_p/kappa_m, E (V/m) in the particle frame. T. B. Jones, Electromechanics of
-    Particles (Cambridge, 1995); PHYSICS.md section 7, A.2.
+    Particles (Cambridge, 1995); docs/physics.md section 7, A.2.
     """
     kt = kappa_p / kappa_m
     abc = float(np.prod(semi_axes))
@@ -101,7 +101,7 @@ def ellipsoid_torque(semi_axes, kappa_p, kappa_m, field):
     """Torque M = p x E (N m), principal frame, on a neutral dielectric ellipsoid in a field E.
 
     Component form M_x = (4 pi eps_m abc/3) (kt-1)^2 (L_z - L_y) E_y E_z /
-    ([1 + (kt-1) L_y][1 + (kt-1) L_z]) and cyclic. Jones (1995); PHYSICS.md section 7, A.2.
+    ([1 + (kt-1) L_y][1 + (kt-1) L_z]) and cyclic. Jones (1995); docs/physics.md section 7, A.2.
     """
     return np.cross(ellipsoid_dipole(semi_axes, kappa_p, kappa_m, field), np.asarray(field, float))
 
@@ -110,7 +110,7 @@ def dielectric_sphere_surface_charge(cos_theta, radius, kappa_p, kappa_m, field_
     """Induced surface charge density (C/m^2) on a dielectric sphere in a uniform field E0 (V/m).
 
     sigma_b' = 3 eps0 kappa_m (kt - 1)/(kt + 2) E0 cos(theta), theta from the field direction,
-    kt = kappa_p/kappa_m: the medium-scaled convention of PHYSICS.md section 5 (free charges
+    kt = kappa_p/kappa_m: the medium-scaled convention of docs/physics.md section 5 (free charges
     with their real values, eps = eps0 kappa_m; kappa_m times the vacuum-variable density).
     It equals eps_m [E_out.n - E_in.n] of the textbook solution (Jackson, 3rd ed., sec. 4.4);
     independent of the radius (kept for a uniform signature with the other sphere references).

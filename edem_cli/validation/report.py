@@ -2,7 +2,7 @@
 
 report.json: {"edem_version", "quick", "passed", "seconds", "created", "benchmarks": [entry]}
 with entry = Result.as_json(): "name", "passed", "tolerance", "max_rel_error", "rows" (the
-contract keys, DESIGN.md "edem validate") and "title", "headline", "seconds", "files",
+contract keys, the README, "Validation") and "title", "headline", "seconds", "files",
 "details". A benchmark that raises is reported as failed with its error (and the traceback in
 <name>_error.txt) and the others still run.
 """

@@ -195,6 +195,23 @@ CASES = {
         case_text(extra=BOX + table("electrostatics", enabled=True)),
         ("electrostatics.enabled", "domain.periodic"),
     ),
+    # names of registered parts (registry.py): an unknown one lists the registered names
+    "unknown-friction-model": Bad(
+        case_text(extra=table("contact", friction_model="coulomb")),
+        ("contact.friction_model", "'coulomb'", "'spring'", "'sliding'"),
+    ),
+    "unknown-normal-model": Bad(
+        case_text(extra=table("contact", normal_model="jkr")),
+        ("contact.normal_model", "'jkr'", "'hertz'"),
+    ),
+    "unknown-backend": Bad(
+        case_text(extra=table("electrostatics", enabled=True, backend="pppm")),
+        ("electrostatics.backend", "'pppm'", "'auto'", "'direct'", "'fmm'", "'proxy'"),
+    ),
+    "unknown-writer": Bad(
+        case_text(extra=table("output", writers=["vtk"])),
+        ("output.writers[0]", "'vtk'", "'thermo'"),
+    ),
     # run names that are not plain folder names
     "name-parent-path": Bad(case_text(name="../evil"), ("name",)),
     "name-with-slash": Bad(case_text(name="a/b"), ("name",)),

@@ -1,4 +1,4 @@
-"""An existing run folder is never overwritten silently (DESIGN.md, "Run folder").
+"""An existing run folder is never overwritten silently (docs/architecture.md, section 6).
 
 Every scenario starts from a private copy of the contract working folder (conftest.py):
 case.toml and its finished 10-step run runs/contract/ (frames every 3 steps). The calls are

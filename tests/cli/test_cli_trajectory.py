@@ -1,5 +1,5 @@
-"""The trajectory file and run folder contract (DESIGN.md, "Contracts"), checked on the files
-a real `edem run` writes."""
+"""The trajectory file and run folder contract (docs/architecture.md, section 6), checked on the
+files a real `edem run` writes."""
 
 from __future__ import annotations
 

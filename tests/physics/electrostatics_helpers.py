@@ -1,8 +1,8 @@
 """Helpers for the electrostatics physics tests (tests/physics/test_electrostatics_*.py).
 
 Everything here comes from outside edem_cli: rotations from scipy, closed-form laws typed out
-from PHYSICS.md sections 5 and 7 / textbook electrostatics, and a small dense boundary-element
-solve of the PHYSICS.md section 5 equation written from scratch (numpy only). edem_cli is used
+from docs/physics.md sections 5 and 7 / textbook electrostatics, and a small dense boundary-element
+solve of the docs/physics.md section 5 equation written from scratch (numpy only). edem_cli is used
 only to run the code under test (InducedCharge, the CLI) and to read its patch geometry.
 
 Run the tests with `pytest -s` to see the measured errors (each test prints one table).
@@ -40,7 +40,7 @@ def report(title: str, rows: list[str]) -> None:
 
 
 def passive_matrix(q) -> np.ndarray:
-    """R(q) of PHYSICS.md section 1 (x_p = R (x_in - x_c)) for an (x, y, z, w) quaternion:
+    """R(q) of docs/physics.md section 1 (x_p = R (x_in - x_c)) for an (x, y, z, w) quaternion:
     the transpose of scipy's active rotation matrix (scipy also orders quaternions x, y, z, w)."""
     return Rotation.from_quat(np.asarray(q, float)).as_matrix().T
 
@@ -105,10 +105,10 @@ def sphere_in_field_amplitude(kt: float, kbar: float, dkappa: float) -> float:
 
 
 def sphere_in_field_conventions(kt: float) -> dict[str, float]:
-    """s/(eps E0) under PHYSICS.md section 5 and under the draft's misprints (eqs. 2.39-2.40,
+    """s/(eps E0) under docs/physics.md section 5 and under the draft's misprints (eqs. 2.39-2.40,
     medium-scaled): kbar without the 1/2, dkappa with the sign flipped, and both."""
     return {
-        "PHYSICS.md": sphere_in_field_amplitude(kt, (kt + 1) / 2, 1 - kt),
+        "docs/physics.md": sphere_in_field_amplitude(kt, (kt + 1) / 2, 1 - kt),
         "kbar = kp + km": sphere_in_field_amplitude(kt, kt + 1, 1 - kt),
         "dkappa flipped": sphere_in_field_amplitude(kt, (kt + 1) / 2, kt - 1),
         "draft (both)": sphere_in_field_amplitude(kt, kt + 1, kt - 1),
@@ -161,7 +161,7 @@ def dense_reference(
     point_position=np.zeros((0, 3)),
     point_charge=np.zeros(0),
 ):
-    """Solve PHYSICS.md section 5 (medium-scaled form) from scratch on edem's patch set and
+    """Solve docs/physics.md section 5 (medium-scaled form) from scratch on edem's patch set and
     return (sigma (M,), forces (B, 3), torques (B, 3)) on the meshed bodies.
 
     Only the patch geometry (position, normal, area, body) is taken from `sol`; the self-term

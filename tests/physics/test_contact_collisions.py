@@ -1,4 +1,4 @@
-"""Head-on collisions against Hertz theory (PHYSICS.md section 4)."""
+"""Head-on collisions against Hertz theory (docs/physics.md section 4)."""
 
 import math
 

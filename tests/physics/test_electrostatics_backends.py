@@ -1,5 +1,5 @@
 """The Coulomb backends of edem_cli.bem (direct, fmm, proxy) against an independent reference:
-pairwise sums typed out here, and a dense LU solve of the PHYSICS.md section 5 system written
+pairwise sums typed out here, and a dense LU solve of the docs/physics.md section 5 system written
 from scratch (electrostatics_helpers.dense_reference) on edem's own patch set.
 
 BUG found (up to commit 6887c16; fixed in 164cabf while these tests were written):

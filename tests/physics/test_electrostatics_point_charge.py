@@ -1,4 +1,4 @@
-"""Benchmark A.1 (PHYSICS.md section 7): a point charge at distance d from the surface of a
+"""Benchmark A.1 (docs/physics.md section 7): a point charge at distance d from the surface of a
 neutral dielectric sphere of radius R, against the corrected Legendre series of
 edem_cli.validation.references (itself checked against image charges, quadrature and finite
 differences in tests/unit/test_references.py), at the default 956 patches with local

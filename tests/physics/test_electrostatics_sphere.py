@@ -1,10 +1,10 @@
-"""A dielectric sphere in a uniform field (edem_cli.bem against Jackson 4.4 and PHYSICS.md
+"""A dielectric sphere in a uniform field (edem_cli.bem against Jackson 4.4 and docs/physics.md
 section 5): the induced surface charge, its dipole and net charge, the rejected conventions
 of the draft, the exact force q E on a charged sphere, and convergence under mesh refinement.
 
 Measured at 956 patches (pytest -s prints them): max |sigma_b - analytic| / peak = 1.23e-3
 (kappa_m = 1, kt = 2.5) and 6.2e-4 (kappa_m = 2.5, kt = 1.6); dipole error 1.0e-3 and 5.1e-4;
-net induced charge < 1e-16 of sum |q_b|; the fitted amplitude is 0.1% from PHYSICS.md's law and
+net induced charge < 1e-16 of sum |q_b|; the fitted amplitude is 0.1% from docs/physics.md's law and
 52-186% from the draft's; F = q E to 3e-15; torque on the charged sphere 1.6e-4 (5.7e-5) q E R
 (mesh asymmetry).
 """
@@ -95,7 +95,7 @@ def test_induced_dipole_and_zero_net_charge(neutral_sphere_solutions, km):
 
 @pytest.mark.parametrize("km", sorted(CASES))
 def test_the_drafts_conventions_are_ruled_out(neutral_sphere_solutions, km):
-    """Fit sigma_b = s cos(theta); s must be PHYSICS.md's amplitude, O(1) away from the
+    """Fit sigma_b = s cos(theta); s must be docs/physics.md's amplitude, O(1) away from the
     amplitudes the draft's misprinted eqs. 2.39-2.40 predict (see sphere_in_field_amplitude)."""
     sol = neutral_sphere_solutions[km]
     kt = CASES[km] / km
@@ -103,7 +103,7 @@ def test_the_drafts_conventions_are_ruled_out(neutral_sphere_solutions, km):
     w = sol.patches.area
     s = (w * cos * bound_density(sol)).sum() / (w * cos * cos).sum() / (EPS0 * km * E0)
     laws = sphere_in_field_conventions(kt)
-    assert laws["PHYSICS.md"] == pytest.approx(3 * (kt - 1) / (kt + 2), rel=1e-12)
+    assert laws["docs/physics.md"] == pytest.approx(3 * (kt - 1) / (kt + 2), rel=1e-12)
     report(
         f"fitted s/(eps E0) = {s:.5f}, kt = {kt}",
         [
@@ -111,7 +111,7 @@ def test_the_drafts_conventions_are_ruled_out(neutral_sphere_solutions, km):
             for name, value in laws.items()
         ],
     )
-    correct = laws.pop("PHYSICS.md")
+    correct = laws.pop("docs/physics.md")
     assert abs(s - correct) < 2e-3 * abs(correct)
     for name, wrong in laws.items():
         assert abs(s - wrong) > 0.4 * abs(correct), name

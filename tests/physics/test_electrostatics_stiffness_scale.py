@@ -1,5 +1,5 @@
 """[contact] stiffness_scale = chi < 1 multiplies every electrostatic force, torque and energy
-by chi^(2/5) (draft eq. B6, PHYSICS.md section 7), and chi = 1 leaves them alone."""
+by chi^(2/5) (draft eq. B6, docs/physics.md section 7), and chi = 1 leaves them alone."""
 
 import numpy as np
 import pytest

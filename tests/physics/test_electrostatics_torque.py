@@ -1,8 +1,8 @@
-"""Benchmark A.2 (PHYSICS.md section 7): the torque on a neutral dielectric prolate spheroid
+"""Benchmark A.2 (docs/physics.md section 7): the torque on a neutral dielectric prolate spheroid
 (a, 1, 1) mm in a uniform field E0 (1, 1, 1), kappa_p = 2.5, kappa_m = 1, at the default
 resolution (the Table 1 patch counts), against Jones' closed form
 (edem_cli.validation.references.ellipsoid_torque, checked in tests/unit/test_references.py
-against PHYSICS.md's tabulated values).
+against docs/physics.md's tabulated values).
 
 Measured (pytest -s): |M - M_ref| / |M_ref| = 5.07e-3 (a = 2, 1594 patches), 5.65e-3 (3, 2230),
 5.94e-3 (4, 2868), 6.52e-3 (5, 3506), 6.66e-3 (6, 4142), 7.13e-3 (7, 4780), 7.34e-3 (8, 5418);
@@ -20,7 +20,7 @@ from edem_cli.validation import references as ref
 E0 = 1.0e5
 FIELD = E0 * np.ones(3)
 TABLE_1 = {1: 956, 2: 1564, 3: 2204, 4: 2812, 5: 3516, 6: 4092, 7: 4732, 8: 5340}
-"""Patch counts of the draft's Table 1 (PHYSICS.md section 6)."""
+"""Patch counts of the draft's Table 1 (docs/physics.md section 6)."""
 
 
 def check_torque(a, km, kp, quaternion=None):

@@ -55,7 +55,7 @@ PARTICLES = [
 def single_numba_thread():
     """The contact kernels are numba-parallel; for three particles the thread-pool launch
     costs ~1 ms per step on a busy 2-core machine, ~5x the step itself. Results may not depend
-    on the thread count (DESIGN.md rule 8), so run these long loops on one thread."""
+    on the thread count (docs/architecture.md, rule 8), so run these long loops on one thread."""
     previous = numba.get_num_threads()
     numba.set_num_threads(1)
     yield

@@ -1,6 +1,6 @@
 """Case -> initial state (edem_cli/build.py): generated shapes, orientations, seeds, explicit
 particles. References: the population shape rule of config/models.py (a b c = r^3, a/b = s,
-b/c = f), the Haar measure on SO(3), and the frame conventions of PHYSICS.md section 1."""
+b/c = f), the Haar measure on SO(3), and the frame conventions of docs/physics.md section 1."""
 
 import copy
 import math

@@ -1,5 +1,5 @@
 """Quaternion algebra of kernels/quaternion.py against conventions written out in the test
-(PHYSICS.md section 1, draft eqs. 2.4-2.6).
+(docs/physics.md section 1, draft eqs. 2.4-2.6).
 
 Every reference here is built from first principles in numpy: the vector form of the passive
 rotation matrix, elementary passive rotations about z and x, the skew-matrix kinematics

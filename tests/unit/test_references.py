@@ -1,5 +1,5 @@
 """Closed-form electrostatics references of edem_cli/validation/references.py against
-independent facts: PHYSICS.md section 7 reference values, spheroid closed forms, quadrature,
+independent facts: docs/physics.md section 7 reference values, spheroid closed forms, quadrature,
 image-charge limits and finite differences."""
 
 import math
@@ -15,7 +15,7 @@ Q = 1.0e-15  # C
 R = 1.0e-4  # m
 
 
-# --- A.2: torque on a dielectric ellipsoid (PHYSICS.md section 7) -------------------------
+# --- A.2: torque on a dielectric ellipsoid (docs/physics.md section 7) -------------------------
 
 TORQUE_REFERENCE = {
     1: 0.0,
