@@ -66,7 +66,6 @@ class ContactStage:
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.chunk = np.zeros((kernels.CHUNKS, 3))
         self._pairs = None
-        self._arguments_key = None
         self._arguments = None
         self.first_force = np.zeros((state.count, 3))
         """Per particle, the sum of the pair forces on it as first member (N)."""
@@ -133,13 +132,17 @@ class ContactStage:
         """The pair kernel's arguments for this state and list, by name (kept between calls
         while the list and the slots stay the same arrays: the state's arrays change in
         place, and building the tuple would cost a small system several microseconds)."""
-        key = (contacts.pairs, contacts.tau1, self.overlap, state, rotation, omega_inertial)
-        if self._arguments_key is not None and all(
-            a is b for a, b in zip(key, self._arguments_key)
+        kept = self._arguments
+        if (
+            kept is not None
+            and kept.pairs is contacts.pairs
+            and kept.tau1 is contacts.tau1
+            and kept.overlap is self.overlap
+            and kept.position is state.position
+            and kept.omega_in is omega_inertial
         ):
-            return self._arguments
+            return kept
         sim = self.sim
-        self._arguments_key = key
         self._arguments = kernels.PairForceArguments(
             pairs=contacts.pairs,
             start_i=contacts.start_i,

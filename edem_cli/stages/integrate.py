@@ -43,7 +43,6 @@ class ParticlePass:
             if state.count >= PARALLEL_FROM
             else kernels.particle_pass_serial
         )
-        self._arguments_key = None
         self._arguments = None
         self.refresh_frames(state)
 
@@ -62,13 +61,16 @@ class ParticlePass:
         """The pass kernel's arguments after its three flags, by name (kept while the list's
         arrays stay the same: the state's arrays change in place)."""
         pairs = self.contact
-        key = (contacts.start_j, contacts.reference, pairs.second_force, state)
-        if self._arguments_key is not None and all(
-            a is b for a, b in zip(key, self._arguments_key)
+        kept = self._arguments
+        if (
+            kept is not None
+            and kept.start_j is contacts.start_j
+            and kept.reference is contacts.reference
+            and kept.second_force is pairs.second_force
+            and kept.position is state.position
         ):
-            return self._arguments
+            return kept
         sim = self.sim
-        self._arguments_key = key
         self._arguments = kernels.PassArguments(
             dt=sim.dt,
             first_force=pairs.first_force,
