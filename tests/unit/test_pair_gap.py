@@ -38,13 +38,16 @@ def _brute_distance(xb, qb, sb, xc, qc, sc, rng):
     best = np.inf
 
     def distance(p):
-        return np.linalg.norm(
-            _surface_point(xb, qb, sb, p[:2]) - _surface_point(xc, qc, sc, p[2:])
-        )
+        return np.linalg.norm(_surface_point(xb, qb, sb, p[:2]) - _surface_point(xc, qc, sc, p[2:]))
 
     for _ in range(30):
         start = rng.uniform([0, -np.pi, 0, -np.pi], [np.pi, np.pi, np.pi, np.pi])
-        result = minimize(distance, start, method="Nelder-Mead", options={"xatol": 1e-12, "fatol": 1e-15, "maxiter": 20000})
+        result = minimize(
+            distance,
+            start,
+            method="Nelder-Mead",
+            options={"xatol": 1e-12, "fatol": 1e-15, "maxiter": 20000},
+        )
         best = min(best, result.fun)
     return best
 
@@ -58,7 +61,12 @@ def test_spheres_in_closed_form():
         distance = rng.uniform(0.5, 2.0) * (rb + rc)
         xc = xb + distance * direction
         gap, m, pb, pc, _ = pair_gap(
-            xb, _rows(_random_pose(rng)), np.full(3, rb), xc, _rows(_random_pose(rng)), np.full(3, rc)
+            xb,
+            _rows(_random_pose(rng)),
+            np.full(3, rb),
+            xc,
+            _rows(_random_pose(rng)),
+            np.full(3, rc),
         )
         assert gap == pytest.approx(distance - rb - rc, abs=1e-12)
         np.testing.assert_allclose(m, direction, atol=1e-12)
