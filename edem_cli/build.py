@@ -9,7 +9,7 @@ from edem_cli.config.models import Case, Constant, LogNormal, Normal, Uniform
 from edem_cli.contact_laws import FRICTION_LAWS, NORMAL_LAWS
 from edem_cli.errors import CaseError
 from edem_cli.kernels.cells import sphere_pairs
-from edem_cli.kernels.hertz import damping_ratio
+from edem_cli.kernels.hertz import HERTZ, damping_ratio
 from edem_cli.kernels.overlap import overlapping_pairs
 from edem_cli.kernels.periodic import minimum_image
 from edem_cli.kernels.placement import place_spheres
@@ -211,6 +211,19 @@ def _check_walls(state: ParticleState, walls: tuple, labels: list[str]) -> None:
             )
 
 
+def _normal_law_code(name: str) -> int:
+    """The kernel code of a normal law. The contact kernels implement one normal law and take
+    no code for it yet: a second registered law must first be wired into them
+    (docs/architecture.md, 5.1), and until then it is refused here rather than run as Hertz."""
+    code = NORMAL_LAWS[name].code()
+    if code != HERTZ:
+        raise NotImplementedError(
+            f"normal law {name!r} is registered, but the contact kernels implement only "
+            "'hertz' (docs/architecture.md, section 5.1)"
+        )
+    return code
+
+
 def build(case: Case) -> tuple[ParticleState, Simulation]:
     """The initial state (step 0, forces zero) and the simulation parameters of a case.
     Raises CaseError for populations that do not fit, particles outside the domain and initial
@@ -298,7 +311,7 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         g_star=g_star,
         damping=float(damping_ratio(case.contact.restitution)),
         friction=case.contact.friction,
-        normal_model=NORMAL_LAWS[case.contact.normal_model].code(),
+        normal_model=_normal_law_code(case.contact.normal_model),
         friction_model=FRICTION_LAWS[case.contact.friction_model].code(),
         electric_force_scale=chi**0.4 if chi < 1.0 else 1.0,
         warnings=warnings,

@@ -68,4 +68,4 @@ class Registry(Generic[Entry]):
         if name in self._entries or name in self.extra_names:
             return name
         allowed = ", ".join(repr(n) for n in self.allowed())
-        raise ValueError(f"unknown {self.kind} {name!r}; the registered names are {allowed}")
+        raise ValueError(f"unknown {self.kind} {name!r}; the allowed names are {allowed}")

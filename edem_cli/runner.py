@@ -223,6 +223,10 @@ def _run(
                 # Up to the next step at which a writer is due, in slices of about
                 # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
                 boundary = min(writer.next_due(state.step) for _, writer in writers)
+                if boundary <= state.step:
+                    raise RuntimeError(
+                        f"a writer is due again at step {boundary} (now {state.step})"
+                    )
                 steps = min(boundary - state.step, pace.steps)
                 pace.start()
                 stepper.advance(steps)

@@ -1,13 +1,12 @@
 """Coulomb sums behind one interface (bem/registry.py, Backend): `direct` (numba, exact,
-O(M^2)) and `fmm` (fmm3dpy, the Flatiron FMM3D Laplace kernel at a chosen precision, O(M));
+O(T S)) and `fmm` (fmm3dpy, the Flatiron FMM3D Laplace kernel at a chosen precision, O(T + S));
 `proxy` (bem/proxy.py) builds on the direct sums.
 
-All sums are in kernel units (field q (r - r_j)/(4 pi |r - r_j|^3), potential q/(4 pi |r - r_j|);
-divide by eps0 kappa_m for SI). Sources are stored body by body (body (M,), start (B + 1,));
-"others" sums leave out the target's own body. The direct backend sums the other bodies only
-and lets the caller add each body's own part from its fixed intra-particle block; the FMM sums
-everything at once (`sums_own_body`), and for the force pass subtracts the own-body part,
-summed directly.
+All sums are in kernel units (field q (r - s)/(4 pi |r - s|^3), potential q/(4 pi |r - s|);
+divide by eps0 kappa_m for SI) and leave out the target's own body: the caller adds each
+body's own part (its block, or its own sums with the near corrections). Targets (T, 3) name
+their body in target_body (T,); sources (S, 3) are stored body by body, start (B + 1,)
+(kernels/coulomb.py).
 """
 
 from __future__ import annotations
@@ -22,11 +21,25 @@ def columns(points: np.ndarray):
     return tuple(np.ascontiguousarray(points[:, k]) for k in range(3))
 
 
-def own_body_field_potential(position, charge, body, start):
-    """Field (M, 3) and potential (M,) at each source from its own body's other charges."""
-    field, potential = np.empty((charge.size, 3)), np.empty(charge.size)
+def no_own_patch(count: int) -> np.ndarray:
+    """own_patch for targets that own no patch's sources (nothing is skipped)."""
+    return np.full(count, -1, dtype=np.int64)
+
+
+def own_body_field_potential(targets, target_body, own_patch, sources, charge, start):
+    """Field (T, 3) and potential (T,) at each target from its own body's sources, less those
+    of its own patch own_patch[i] (>= 0) or none (-1)."""
+    field, potential = np.empty((targets.shape[0], 3)), np.empty(targets.shape[0])
     coulomb.field_and_potential(
-        *columns(position), np.ascontiguousarray(charge), body, start, True, field, potential
+        *columns(targets),
+        target_body,
+        *columns(sources),
+        np.ascontiguousarray(charge),
+        start,
+        True,
+        own_patch,
+        field,
+        potential,
     )
     return field, potential
 
@@ -34,28 +47,38 @@ def own_body_field_potential(position, charge, body, start):
 class DirectBackend:
     """Exact pairwise sums, parallel over targets (deterministic for any thread count)."""
 
-    sums_own_body = False
-
-    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
-        """(M,) n_i . sum over other bodies' charges q_j (r_i - r_j)/(4 pi |r_i - r_j|^3)."""
-        out = np.empty(charge.size)
+    def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
+        """(T,) n_i . sum over other bodies' sources q_j (t_i - s_j)/(4 pi |t_i - s_j|^3)."""
+        count = targets.shape[0]
+        out = np.empty(count)
         coulomb.normal_field(
-            *columns(position),
+            *columns(targets),
             *columns(normal),
+            target_body,
+            *columns(sources),
             np.ascontiguousarray(charge),
-            body,
             start,
-            np.arange(charge.size),
             False,
+            no_own_patch(count),
+            np.arange(count),
             out,
         )
         return out
 
-    def field_potential_others(self, position, charge, body, start):
-        """Field (M, 3) and potential (M,) at each source from all other bodies' charges."""
-        field, potential = np.empty((charge.size, 3)), np.empty(charge.size)
+    def field_potential_others(self, targets, target_body, sources, charge, start):
+        """Field (T, 3) and potential (T,) at each target from all other bodies' sources."""
+        count = targets.shape[0]
+        field, potential = np.empty((count, 3)), np.empty(count)
         coulomb.field_and_potential(
-            *columns(position), np.ascontiguousarray(charge), body, start, False, field, potential
+            *columns(targets),
+            target_body,
+            *columns(sources),
+            np.ascontiguousarray(charge),
+            start,
+            False,
+            no_own_patch(count),
+            field,
+            potential,
         )
         return field, potential
 
@@ -76,11 +99,10 @@ class DirectBackend:
 
 
 class FmmBackend(DirectBackend):
-    """fmm3dpy.lfmm3d: the potential sum_j q_j / (4 pi |r - r_j|) (FMM3D's Laplace kernel
-    includes the 1/(4 pi)) and its gradient to relative precision `eps`, self-interactions
-    left out. Our field is minus the gradient."""
-
-    sums_own_body = True
+    """fmm3dpy.lfmm3d: the potential sum_j q_j / (4 pi |r - s_j|) (FMM3D's Laplace kernel
+    includes the 1/(4 pi)) and its gradient at the targets to relative precision `eps`; our
+    field is minus the gradient. The FMM sums every source, so each target's own body is
+    subtracted again, summed directly."""
 
     def __init__(self, eps: float):
         import fmm3dpy  # imported on use: only this backend needs it
@@ -88,26 +110,7 @@ class FmmBackend(DirectBackend):
         self.fmm = fmm3dpy
         self.eps = eps
 
-    def _all(self, position, charge):
-        out = self.fmm.lfmm3d(
-            eps=self.eps,
-            sources=np.ascontiguousarray(position.T),
-            charges=np.ascontiguousarray(charge, dtype=float),
-            pg=2,
-        )
-        return -out.grad.T, out.pot
-
-    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
-        """(M,) normal field of ALL other charges, own body included."""
-        field, _ = self._all(position, charge)
-        return np.einsum("ij,ij->i", normal, field)
-
-    def field_potential_others(self, position, charge, body, start):
-        field, potential = self._all(position, charge)
-        own_field, own_potential = own_body_field_potential(position, charge, body, start)
-        return field - own_field, potential - own_potential
-
-    def field_at(self, targets, sources, charge) -> np.ndarray:
+    def _all(self, targets, sources, charge):
         out = self.fmm.lfmm3d(
             eps=self.eps,
             sources=np.ascontiguousarray(sources.T),
@@ -115,4 +118,18 @@ class FmmBackend(DirectBackend):
             targets=np.ascontiguousarray(targets.T),
             pgt=2,
         )
-        return -out.gradtarg.T
+        return -out.gradtarg.T, out.pottarg
+
+    def field_potential_others(self, targets, target_body, sources, charge, start):
+        field, potential = self._all(targets, sources, charge)
+        own_field, own_potential = own_body_field_potential(
+            targets, target_body, no_own_patch(targets.shape[0]), sources, charge, start
+        )
+        return field - own_field, potential - own_potential
+
+    def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
+        field, _ = self.field_potential_others(targets, target_body, sources, charge, start)
+        return np.einsum("ij,ij->i", normal, field)
+
+    def field_at(self, targets, sources, charge) -> np.ndarray:
+        return self._all(targets, sources, charge)[0]

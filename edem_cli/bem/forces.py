@@ -1,20 +1,23 @@
 """Electrostatic forces, torques and energy from a solved surface charge (docs/physics.md
-section 5).
+section 5.7).
 
-Medium-scaled form (eps = eps0 kappa_m; free charges with their real values). On meshed body b
-with patch charges q_i = sigma_i a_i at r_i,
+Medium-scaled form (eps = eps0 kappa_m; free charges with their real values). Each patch's
+charge q_i = sigma_i a_i sits at its three 3-point sources (a third each); on meshed body b,
 
-    F_b = sum_i q_i E_other(r_i),   M_b = sum_i (r_i - x_b) x q_i E_other(r_i),
+    F_b = sum_{s in b} Q_s E_other(x_s),   M_b = sum_{s in b} (x_s - x_b) x Q_s E_other(x_s),
 
 E_other = E_ext + the field of every charge not on b (b's own charges exert no net force on
-it). A point charge q at x feels q E_other(x). The energy, whose gradient is minus these forces
-for fixed free charges and external field sources, is
+it). Between two bodies this is a sum of point-charge pair forces, so action equals reaction
+and angular momentum is kept exactly; close patch pairs add the antisymmetric corrections of
+bem/near.py. A point charge q at x feels q E_other(x). The energy, whose gradient is minus
+these forces for fixed free charges and external field sources, is
 
     U = 1/2 sum_k q_f,k phi'(r_k) + sum_k q_f,k phi_ext(r_k) + 1/2 sum_i q_b,i phi_ext(r_i),
 
 phi' = potential of all charges except the body's own free charge (own bound charge included,
-with the patch's own disk, sigma_b sqrt(a/pi)/(2 eps)), phi_ext = -E_ext . r; for a neutral
-body in a uniform field this is -p.E/2, for a charge near a neutral body q phi_induced/2.
+with the patch's own disk, sigma_b sqrt(a/pi)/(2 eps)), phi_ext = -E_ext . r, sampled at the
+3-point sources; for a neutral body in a uniform field this is -p.E/2, for a charge near a
+neutral body q phi_induced/2.
 """
 
 from __future__ import annotations
@@ -23,10 +26,11 @@ import numpy as np
 
 from edem_cli.bem.backends import own_body_field_potential
 from edem_cli.bem.layout import Patches
+from edem_cli.bem.near import PairCorrections
 
 
 def _per_body(values: np.ndarray, body: np.ndarray, count: int) -> np.ndarray:
-    """(count, 3) sums of rows of values (M, 3) by body, in patch order (deterministic)."""
+    """(count, 3) sums of rows of values (M, 3) by body, in row order (deterministic)."""
     return np.column_stack(
         [np.bincount(body, weights=values[:, k], minlength=count) for k in range(3)]
     )
@@ -35,6 +39,7 @@ def _per_body(values: np.ndarray, body: np.ndarray, count: int) -> np.ndarray:
 def electrostatic_forces(
     patches: Patches,
     sigma: np.ndarray,
+    corrections: PairCorrections,
     body_position: np.ndarray,
     point_position: np.ndarray,
     point_charge: np.ndarray,
@@ -43,37 +48,64 @@ def electrostatic_forces(
     external_field: np.ndarray,
 ):
     """Forces (B, 3) N and torques (B, 3) N m on the meshed bodies, forces (K, 3) on the point
-    charges, and the energy U (J). body_position (B, 3) m are the meshed bodies' centres."""
-    charge = sigma * patches.area
-    bound = (sigma - patches.free_density) * patches.area
+    charges, and the energy U (J). body_position (B, 3) m are the meshed bodies' centres (the
+    torque arms)."""
     m, count, points = patches.count, patches.body_start.size - 1, point_charge.size
-    sources = np.concatenate((patches.position, point_position))
-    body = np.concatenate((patches.body, count + np.arange(points)))
-    start = np.concatenate((patches.body_start, m + 1 + np.arange(points)))
+    gauss_body = np.repeat(patches.body, 3)
+    source_charge = np.concatenate((np.repeat(sigma * patches.area / 3.0, 3), point_charge))
+    free = np.repeat(patches.free_density * patches.area / 3.0, 3)
+    bound = np.repeat((sigma - patches.free_density) * patches.area / 3.0, 3)
+    sources = np.concatenate((patches.source, point_position))
+    target_body = np.concatenate((gauss_body, count + np.arange(points)))
+    start = np.concatenate((patches.source_start, 3 * m + 1 + np.arange(points)))
     field, potential = backend.field_potential_others(
-        sources, np.concatenate((charge, point_charge)), body, start
+        sources, target_body, sources, source_charge, start
     )
+    potential += corrections.potentials(sigma, 3 * m + points)
     field = field / eps + external_field
     potential /= eps
     phi_ext = -sources @ external_field
 
-    force_on_charge = np.concatenate((charge, point_charge))[:, None] * field
-    arm = patches.position - body_position[patches.body]
-    body_force = _per_body(force_on_charge[:m], patches.body, count)
-    body_torque = _per_body(np.cross(arm, force_on_charge[:m]), patches.body, count)
+    force_on_charge = source_charge[:, None] * field
+    arm = patches.source - body_position[gauss_body]
+    body_force = _per_body(force_on_charge[: 3 * m], gauss_body, count)
+    body_torque = _per_body(np.cross(arm, force_on_charge[: 3 * m]), gauss_body, count)
+    point_force = force_on_charge[3 * m :]
 
-    free = patches.free_density * patches.area
-    own_bound = np.zeros(m)
+    # close patch pairs: antisymmetric corrections at the pair's midpoint
+    i, j = corrections.first, corrections.second
+    pair = 0.5 * (sigma[i] * sigma[j])[:, None] * (corrections.forward - corrections.backward) / eps
+    bi, bj = patches.body[i], patches.body[j]
+    body_force += _per_body(pair, bi, count) - _per_body(pair, bj, count)
+    body_torque += _per_body(np.cross(corrections.midpoint - body_position[bi], pair), bi, count)
+    body_torque -= _per_body(np.cross(corrections.midpoint - body_position[bj], pair), bj, count)
+    # point charges near patches: the point's accurate view, the patch's body the opposite
+    k, p = corrections.point, corrections.patch
+    on_point = (point_charge[k] * sigma[p])[:, None] * corrections.field / eps
+    point_force = point_force + _per_body(on_point, k, points)
+    body_force -= _per_body(on_point, patches.body[p], count)
+    body_torque -= _per_body(
+        np.cross(point_position[k] - body_position[patches.body[p]], on_point),
+        patches.body[p],
+        count,
+    )
+
+    own_bound = np.zeros(3 * m)
     if free.any():  # only a charged body's free charge sees its own bound charge
         own_bound = own_body_field_potential(
-            patches.position, bound, patches.body, patches.body_start
+            patches.source,
+            gauss_body,
+            np.repeat(np.arange(m), 3),
+            patches.source,
+            bound,
+            patches.source_start,
         )[1]
-    own_disk = (sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0
+    own_disk = np.repeat((sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0, 3)
     energy = (
-        0.5 * free @ (potential[:m] + (own_bound + own_disk) / eps)
-        + free @ phi_ext[:m]
-        + 0.5 * bound @ phi_ext[:m]
-        + 0.5 * point_charge @ potential[m:]
-        + point_charge @ phi_ext[m:]
+        0.5 * free @ (potential[: 3 * m] + (own_bound + own_disk) / eps)
+        + free @ phi_ext[: 3 * m]
+        + 0.5 * bound @ phi_ext[: 3 * m]
+        + 0.5 * point_charge @ potential[3 * m :]
+        + point_charge @ phi_ext[3 * m :]
     )
-    return body_force, body_torque, force_on_charge[m:], float(energy)
+    return body_force, body_torque, point_force, float(energy)

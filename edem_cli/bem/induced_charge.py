@@ -12,11 +12,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from edem_cli.bem.contact_gap import separated_positions
 from edem_cli.bem.forces import electrostatic_forces
 from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
+from edem_cli.bem.near import Frames, OperatorCorrections, operator_corrections, pair_corrections
 from edem_cli.bem.registry import make_backend
 from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
+from edem_cli.config.models import Electrostatics
 from edem_cli.constants import VACUUM_PERMITTIVITY
+from edem_cli.kernels.quaternion import rotation_matrices
+
+CONTACT_GAP = Electrostatics().contact_gap
+"""The case file's default [electrostatics] contact_gap (bem/contact_gap.py)."""
 
 
 @dataclass
@@ -31,6 +38,8 @@ class Solution:
     sigma: np.ndarray
     report: SolveReport
     seconds: float
+    corrections: OperatorCorrections | None = None
+    """The near corrections of the solve (bem/near.py)."""
 
 
 class InducedCharge:
@@ -46,6 +55,7 @@ class InducedCharge:
         backend: str = "auto",
         refine: bool = True,
         cache_dir=None,
+        contact_gap: float = CONTACT_GAP,
     ):
         self.bodies: Bodies = classify_bodies(
             semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere, cache_dir
@@ -57,6 +67,8 @@ class InducedCharge:
         self.external_field = np.asarray(external_field, dtype=float)
         self.tolerance = tolerance
         self.refine = refine
+        self.contact_gap = contact_gap
+        self.semi_axes = np.asarray(semi_axes, dtype=float)
         self.backend = make_backend(
             backend, self.bodies.coarse_count + self.bodies.point.size, tolerance
         )
@@ -68,17 +80,17 @@ class InducedCharge:
         self.neutral_bound_density = np.zeros(self.bodies.coarse_count)
         """Bound density per coarse patch of the last solve after the neutrality correction:
         what the forces used (written as frames/surface_charge)."""
-        self.warm_levels = np.zeros(0, dtype=np.int64)
+        self.warm_pattern = np.zeros(0, dtype=np.uint8)
         self.warm_bound = np.zeros(0)
-        """... and per patch of the last solve with its refinement levels, used when the
-        next solve has the same patches."""
+        """... and per patch of the last solve with its refinement pattern (Patches.pattern),
+        used when the next solve has the same patches."""
 
     def warm_state(self) -> dict[str, np.ndarray]:
-        """The warm start, as a checkpoint keeps it (copies): bound_density, levels,
+        """The warm start, as a checkpoint keeps it (copies): bound_density, pattern,
         patch_bound_density and neutral_bound_density (see __init__)."""
         return {
             "bound_density": self.bound_density.copy(),
-            "levels": self.warm_levels.copy(),
+            "pattern": self.warm_pattern.copy(),
             "patch_bound_density": self.warm_bound.copy(),
             "neutral_bound_density": self.neutral_bound_density.copy(),
         }
@@ -86,7 +98,7 @@ class InducedCharge:
     def restore(self, arrays: dict[str, np.ndarray]) -> None:
         """Take the warm start back from a checkpoint's arrays (those of warm_state)."""
         self.bound_density = np.array(arrays["bound_density"], dtype=float)
-        self.warm_levels = np.array(arrays["levels"], dtype=np.int64)
+        self.warm_pattern = np.array(arrays.get("pattern", np.zeros(0)), dtype=np.uint8)
         self.warm_bound = np.array(arrays["patch_bound_density"], dtype=float)
         self.neutral_bound_density = np.array(arrays["neutral_bound_density"], dtype=float)
 
@@ -114,16 +126,23 @@ class InducedCharge:
         """Induced charges, forces, torques and energy at the given positions (N, 3) m and
         quaternions (N, 4)."""
         start = time.perf_counter()
+        bodies = self.bodies
+        position = self._separated(position, quaternion)
         patches = build_patches(
-            self.bodies, position, quaternion, self.charge, self.refine, self.layout_memo
+            bodies, position, quaternion, self.charge, self.refine, self.layout_memo
         )
-        self.backend.prepare(position[self.bodies.meshed], self.radius)
+        meshed = bodies.meshed
+        self.backend.prepare(position[meshed], self.radius)
+        rotation = rotation_matrices(quaternion[meshed])
+        shapes = np.array([m.semi_axes for m in bodies.meshes]).reshape(-1, 3)[bodies.shape]
+        frames = Frames(rotation, position[meshed], bodies.scale, 1.0 / shapes**2)
+        corrections = operator_corrections(patches, frames)
         rhs = self._rhs(patches, position)
-        if self.layout_memo.get("key") == self.warm_levels.tobytes():
+        if patches.pattern == self.warm_pattern.tobytes():
             guess = patches.free_density + self.warm_bound  # same patches as last time
         else:
             guess = patches.free_density + self.bound_density[patches.parent]
-        plan = self.blocks.plan(patches)
+        plan = self.blocks.plan(patches, corrections)
         sigma, report = gmres(
             lambda s: plan.apply(self.backend, s), plan.precondition, rhs, guess, self.tolerance
         )
@@ -133,17 +152,41 @@ class InducedCharge:
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches,
             sigma,
-            position[self.bodies.meshed],
-            position[self.bodies.point],
-            self.charge[self.bodies.point],
+            pair_corrections(patches, frames, position[bodies.point]),
+            position[meshed],
+            position[bodies.point],
+            self.charge[bodies.point],
             self.backend,
             self.eps,
             self.external_field,
         )
         force, torque = np.zeros((self.count, 3)), np.zeros((self.count, 3))
-        force[self.bodies.meshed], torque[self.bodies.meshed] = body_force, body_torque
-        force[self.bodies.point] = point_force
-        return Solution(force, torque, energy, patches, sigma, report, time.perf_counter() - start)
+        force[meshed], torque[meshed] = body_force, body_torque
+        force[bodies.point] = point_force
+        return Solution(
+            force, torque, energy, patches, sigma, report, time.perf_counter() - start, corrections
+        )
+
+    def _separated(self, position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+        """The positions the solve uses: every pair of taking-part bodies at least the
+        contact gap apart (bem/contact_gap.py)."""
+        bodies = self.bodies
+        taking_part = np.concatenate((bodies.meshed, bodies.point))
+        if taking_part.size < 2:
+            return position
+        part = position[taking_part]
+        moved = separated_positions(
+            part,
+            quaternion[taking_part],
+            self.semi_axes[taking_part],
+            self.semi_axes[taking_part].max(axis=1),
+            self.contact_gap,
+        )
+        if moved is part:
+            return position
+        out = position.copy()
+        out[taking_part] = moved
+        return out
 
     @staticmethod
     def _neutral_bound_charge(patches: Patches, sigma: np.ndarray) -> np.ndarray:
@@ -164,6 +207,6 @@ class InducedCharge:
         return total / np.where(area > 0, area, 1.0)
 
     def _store_warm_start(self, patches: Patches, sigma: np.ndarray) -> None:
-        self.warm_levels = self.layout_memo.get("levels", np.zeros(0, dtype=np.int64))
+        self.warm_pattern = np.frombuffer(patches.pattern, dtype=np.uint8).copy()
         self.warm_bound = sigma - patches.free_density
         self.bound_density = self._coarse(patches, self.warm_bound)

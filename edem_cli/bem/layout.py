@@ -7,19 +7,31 @@ Bodies (docs/physics.md section 5, medium-scaled form, kt = kappa_p / kappa_m):
 - any other body that is charged or has kt != 1 is meshed (mesh.shape_mesh, particle frame);
 - a neutral body with kt = 1 does not take part.
 
-Each solve starts from the coarse mesh patches and refines those near another body (local
-refinement, draft Appendix A.1): a patch whose centre lies within REFINE_NEAR[k] patch sizes of
-a foreign patch centre or point charge is split into 4**(k+1) children by midpoint subdivision
-(children on the true surface, exact normals and curvatures, areas summing to the parent's).
+Each solve starts from the coarse mesh of every body and refines it near other bodies and
+point charges (docs/physics.md section 5.8): longest-edge bisection (kernels/bisection.py),
+conforming and graded, until every triangle's longest edge is at most
+
+    h(x) = NEAR_SIZE s + NEAR_SLOPE d(x),
+
+s the body's smallest semi-axis and d(x) the distance from x to the nearest other body or
+point charge. The grading matters as much as the size: a patch size that jumps between
+neighbours, or a refined zone that stops where the surfaces still interact strongly, costs
+more accuracy than the refinement gains. A patch is a curved triangle: the projection of a flat
+triangle onto the surface; its collocation point is the projected centroid, with the exact
+normal and mean curvature there; its charge sits at the three points of the 3-point rule for
+every sum (kernels/near_field.py), and the areas of a coarse patch's children sum to its own.
 """
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
+from edem_cli.kernels.bisection import refine as bisect_mesh
+from edem_cli.kernels.near_field import gauss_points
 from edem_cli.kernels.quaternion import rotation_matrices
 from edem_cli.mesh import ShapeMesh, shape_mesh
 from edem_cli.mesh.geometry import (
@@ -30,10 +42,12 @@ from edem_cli.mesh.geometry import (
     unit_normal,
 )
 
-REFINE_NEAR = (4.0, 2.0)
-"""A patch is refined one level (4 children) when a foreign charge lies within 4 patch sizes of
-its centre, two levels (16) within 2 patch sizes; patch size = sqrt(4 a / sqrt 3), the edge of
-an equilateral triangle of area a."""
+NEAR_SIZE = 0.04
+"""Patch size at contact, as a fraction of the body's smallest semi-axis."""
+NEAR_SLOPE = 0.15
+"""Growth of the patch size with the distance to the nearest other body (dimensionless)."""
+MAX_PATCHES_PER_BODY = 40_000
+"""Refinement of one body stops here (a very close point charge could ask for more)."""
 
 
 @dataclass(frozen=True)
@@ -41,7 +55,8 @@ class Bodies:
     """The particles that take part, by kind, and their meshes (normalised: smallest semi-axis
     1). meshed (B,) and point (K,) are particle indices; shape (B,) indexes `meshes`; scale
     (B,) m is the smallest semi-axis; coarse_start (B + 1,) delimits each meshed body's coarse
-    patches in the global coarse vector; kt (B,) is kappa_p / kappa_m."""
+    patches in the global coarse vector; kt (B,) is kappa_p / kappa_m; point_radius (K,) m
+    the point charges' radii."""
 
     meshed: np.ndarray
     point: np.ndarray
@@ -50,6 +65,7 @@ class Bodies:
     scale: np.ndarray
     kt: np.ndarray
     coarse_start: np.ndarray
+    point_radius: np.ndarray
 
     @property
     def coarse_count(self) -> int:
@@ -95,29 +111,36 @@ def classify_bodies(
         scale=scale,
         kt=kt[meshed],
         coarse_start=np.concatenate(([0], np.cumsum(counts))),
+        point_radius=semi_axes[point, 0].copy(),
     )
 
 
 @dataclass(frozen=True)
 class FramePatches:
     """The same patches in their body's particle frame, normalised to a smallest semi-axis of
-    1: centre, normal (M, 3), area, curvature (M,)."""
+    1: centre, normal (M, 3), area, curvature (M,), corners (M, 3, 3)."""
 
     centre: np.ndarray
     normal: np.ndarray
     area: np.ndarray
     curvature: np.ndarray
+    corners: np.ndarray
 
 
 @dataclass(frozen=True)
 class Patches:
     """The patches of one solve, stored body by body (SI, inertial frame).
 
-    position, normal (M, 3); area (M,) m^2; self_term (M,) = H sqrt(a/pi)/4, the principal-value
-    normal field of a patch's own uniform charge per unit density (docs/physics.md section 5);
-    body (M,) meshed-body index, body_start (B + 1,); parent (M,) the coarse patch each patch
-    is (or is a child of); kbar = (kt + 1)/2 and dkappa = 1 - kt (M,); free_density (M,) C/m^2,
-    the body's free charge spread uniformly."""
+    position, normal (M, 3): collocation points and their outward normals; area (M,) m^2;
+    self_term (M,) = H sqrt(a/pi)/4, the principal-value normal field of a patch's own
+    uniform charge per unit density (docs/physics.md section 5.4); body (M,) meshed-body
+    index, body_start (B + 1,); parent (M,) the coarse patch each patch is (or is a child
+    of); refined (B,) whether a body's patches differ from its coarse mesh; kbar =
+    (kt + 1)/2 and dkappa = 1 - kt (M,); free_density (M,) C/m^2, the body's free charge
+    spread uniformly; source (3 M, 3) m the 3-point rule's points, patch by patch, each
+    carrying a third of the patch's charge; size (M,) m, sqrt(4 a / sqrt 3); frame: the same
+    patches in the normalised particle frame; pattern: a key of the refinement (equal keys,
+    equal patch sets)."""
 
     position: np.ndarray
     normal: np.ndarray
@@ -126,126 +149,23 @@ class Patches:
     body: np.ndarray
     body_start: np.ndarray
     parent: np.ndarray
+    refined: np.ndarray
     kbar: np.ndarray
     dkappa: np.ndarray
     free_density: np.ndarray
-    frame: FramePatches | None = None
+    source: np.ndarray
+    size: np.ndarray
+    frame: FramePatches
+    pattern: bytes = b""
 
     @property
     def count(self) -> int:
         return self.area.size
 
-
-def _unit_patches(bodies: Bodies, coarse: np.ndarray, level: int):
-    """Particle-frame geometry of the coarse patches `coarse` refined `level` times, for a
-    normalised shape: (parent, centre, normal, area, curvature), ordered by parent (stable:
-    children of a parent adjacent, in subdivision order)."""
-    body = bodies.coarse_body()[coarse]
-    local = bodies.coarse_local()[coarse]
-    out = []
-    for s, mesh in enumerate(bodies.meshes):
-        pick = bodies.shape[body] == s
-        if not pick.any():
-            continue
-        tri = local[pick]
-        semi = mesh.semi_axes
-        if level == 0:
-            centre, area = mesh.centre[tri], mesh.area[tri]
-            kids = 1
-        else:
-            corners = subdivide(mesh.vertices, mesh.triangles[tri], semi, level)
-            kids = corners.shape[1]
-            centre = project_to_ellipsoid(corners.mean(axis=2).reshape(-1, 3), semi)
-            flat = flat_areas(corners)
-            area = (flat * (mesh.area[tri] / flat.sum(axis=1))[:, None]).ravel()
-        out.append(
-            (
-                np.repeat(coarse[pick], kids),
-                centre,
-                unit_normal(centre, semi),
-                area,
-                ellipsoid_mean_curvature(centre, semi),
-            )
-        )
-    if not out:
-        return None
-    arrays = [np.concatenate(parts) for parts in zip(*out)]
-    order = np.argsort(arrays[0], kind="stable")  # shapes were taken one at a time
-    return [x[order] for x in arrays]
-
-
-def refinement_levels(
-    bodies: Bodies,
-    coarse_position: np.ndarray,
-    coarse_size: np.ndarray,
-    body_position: np.ndarray,
-    body_radius: np.ndarray,
-    point_position: np.ndarray,
-) -> np.ndarray:
-    """(C,) refinement level 0, 1 or 2 of each coarse patch (REFINE_NEAR), from the distance
-    of its centre to the nearest centre of a foreign patch or point charge. Only bodies whose
-    bounding spheres (centres (B, 3) m, radii (B,) m) come within reach of another body's are
-    searched."""
-    levels = np.zeros(coarse_position.shape[0], dtype=np.int64)
-    if levels.size == 0 or bodies.meshed.size + bodies.point.size < 2:
-        return levels
-    reach = REFINE_NEAR[0] * coarse_size.max()
-    centre = np.concatenate((body_position, point_position))
-    radius = np.concatenate((body_radius, np.zeros(point_position.shape[0])))
-    pairs = cKDTree(centre).query_pairs(2.0 * radius.max() + reach, output_type="ndarray")
-    gap = (
-        np.linalg.norm(centre[pairs[:, 0]] - centre[pairs[:, 1]], axis=1)
-        - radius[pairs[:, 0]]
-        - radius[pairs[:, 1]]
-    )
-    pairs = pairs[gap < reach]
-    if pairs.size == 0:
-        return levels
-    # a patch can be refined only if it lies within reach of a close body's bounding sphere
-    meshed = bodies.meshed.size
-    both = np.concatenate((pairs, pairs[:, ::-1]))
-    both = both[both[:, 0] < meshed]
-    coarse_start = bodies.coarse_start
-    counts = coarse_start[both[:, 0] + 1] - coarse_start[both[:, 0]]
-    patch = (
-        np.repeat(coarse_start[both[:, 0]], counts)
-        + np.arange(counts.sum())
-        - np.repeat(np.cumsum(counts) - counts, counts)
-    )
-    other = np.repeat(both[:, 1], counts)
-    within = np.linalg.norm(coarse_position[patch] - centre[other], axis=1) - radius[other]
-    candidate = np.unique(patch[within < reach])
-    points = np.unique(pairs[pairs >= meshed]) - meshed
-    coarse_body = bodies.coarse_body()
-    owner = np.concatenate((coarse_body[candidate], bodies.meshed.size + points))
-    where = np.concatenate((coarse_position[candidate], point_position[points]))
-    pairs = cKDTree(where).query_pairs(reach, output_type="ndarray")
-    pairs = pairs[owner[pairs[:, 0]] != owner[pairs[:, 1]]]
-    distance = np.linalg.norm(where[pairs[:, 0]] - where[pairs[:, 1]], axis=1)
-    nearest = np.full(where.shape[0], np.inf)
-    np.minimum.at(nearest, pairs[:, 0], distance)
-    np.minimum.at(nearest, pairs[:, 1], distance)
-    nearest = nearest[: candidate.size] / coarse_size[candidate]
-    for level, limit in enumerate(REFINE_NEAR, start=1):
-        levels[candidate[nearest < limit]] = level
-    return levels
-
-
-def _unit_layout(bodies: Bodies, levels: np.ndarray, memo: dict):
-    """Particle-frame (parent, centre, normal, area, curvature) of all patches for the
-    refinement `levels`, sorted by parent; the last pattern is remembered in `memo` (patterns
-    change only when bodies come close or move apart)."""
-    key = levels.tobytes()
-    if memo.get("key") != key:
-        parts = [
-            p
-            for level in range(len(REFINE_NEAR) + 1)
-            if (p := _unit_patches(bodies, np.flatnonzero(levels == level), level)) is not None
-        ]
-        arrays = [np.concatenate(x) for x in zip(*parts)]
-        order = np.argsort(arrays[0], kind="stable")
-        memo.update(key=key, levels=levels.copy(), arrays=[x[order] for x in arrays])
-    return memo["arrays"]
+    @property
+    def source_start(self) -> np.ndarray:
+        """(B + 1,) where each body's sources begin (three per patch)."""
+        return 3 * self.body_start
 
 
 def bounding_radius(bodies: Bodies) -> np.ndarray:
@@ -257,6 +177,71 @@ def bounding_radius(bodies: Bodies) -> np.ndarray:
     )
 
 
+def _triangle_geometry(corners: np.ndarray, semi: np.ndarray):
+    """Collocation points (projected centroids), normals, curved areas (4 projected pieces,
+    flat) and mean curvatures of triangles with corners (T, 3, 3) on the shape `semi`."""
+    centre = project_to_ellipsoid(corners.mean(axis=1), semi)
+    count = corners.shape[0]
+    pieces = subdivide(corners.reshape(-1, 3), np.arange(3 * count).reshape(-1, 3), semi, 2)
+    return (
+        centre,
+        unit_normal(centre, semi),
+        flat_areas(pieces).sum(axis=1),
+        ellipsoid_mean_curvature(centre, semi),
+    )
+
+
+def _influences(bodies: Bodies, b: int, position, rotation, radius, reach):
+    """The other bodies and point charges within `reach` (m) of body b's bounding sphere, in
+    b's normalised frame: quadrics (K, 3, 3) and centres (K, 3), points (L, 4) (x, y, z,
+    radius)."""
+    meshed = bodies.meshed
+    centre_b, rot_b, s_b = position[meshed[b]], rotation[b], bodies.scale[b]
+    quadric, centre = [], []
+    others = np.flatnonzero(
+        np.linalg.norm(position[meshed] - centre_b, axis=1) < radius[b] + radius + reach
+    )
+    for c in others[others != b]:
+        semi_c = bodies.meshes[bodies.shape[c]].semi_axes * bodies.scale[c]
+        m_c = rotation[c].T @ np.diag(1.0 / semi_c**2) @ rotation[c]
+        quadric.append(s_b**2 * rot_b @ m_c @ rot_b.T)
+        centre.append(rot_b @ (position[meshed[c]] - centre_b) / s_b)
+    points = []
+    for k, p in enumerate(bodies.point):
+        if np.linalg.norm(position[p] - centre_b) < radius[b] + bodies.point_radius[k] + reach:
+            points.append(
+                np.append(rot_b @ (position[p] - centre_b) / s_b, bodies.point_radius[k] / s_b)
+            )
+    return (
+        np.array(quadric).reshape(-1, 3, 3),
+        np.array(centre).reshape(-1, 3),
+        np.array(points).reshape(-1, 4),
+    )
+
+
+def _body_patches(bodies: Bodies, b: int, refine_with):
+    """Normalised-frame (corners, parent-in-body) of body b's patches: its coarse mesh, refined
+    when refine_with = (quadrics, centres, points) has any influence."""
+    mesh = bodies.meshes[bodies.shape[b]]
+    coarse_corners = mesh.vertices[mesh.triangles]
+    local = np.arange(mesh.triangles.shape[0])
+    if refine_with is None or (refine_with[0].shape[0] == 0 and refine_with[2].shape[0] == 0):
+        return coarse_corners, local, False
+    vertices, triangles, parent, _ = bisect_mesh(
+        mesh.vertices,
+        mesh.triangles,
+        mesh.semi_axes,
+        *refine_with,
+        NEAR_SIZE,
+        NEAR_SLOPE,
+        1e30,  # no cap: the size grows with the distance
+        MAX_PATCHES_PER_BODY,
+    )
+    if triangles.shape[0] == mesh.triangles.shape[0]:
+        return coarse_corners, local, False
+    return vertices[triangles], parent, True
+
+
 def build_patches(
     bodies: Bodies,
     position: np.ndarray,
@@ -266,51 +251,91 @@ def build_patches(
     memo: dict | None = None,
 ) -> Patches:
     """The patch set at the current positions (m) and orientations, refined near other bodies
-    unless refine is False. `memo` carries the particle-frame layout between calls."""
+    unless refine is False. `memo` keeps each shape's coarse geometry between calls."""
     if bodies.meshed.size == 0:
         empty, none = np.zeros((0, 3)), np.zeros(0)
         index = np.zeros(0, dtype=np.int64)
+        frame = FramePatches(empty, empty, none, none, np.zeros((0, 3, 3)))
         return Patches(
-            empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index, none, none, none
-        )
-    rot_t = np.transpose(rotation_matrices(quaternion[bodies.meshed]), (0, 2, 1))
+            empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index,
+            np.zeros(0, dtype=bool), none, none, none, empty, none, frame,
+        )  # fmt: skip
     memo = {} if memo is None else memo
-    coarse_body = bodies.coarse_body()
-    scale = bodies.scale[coarse_body]
-    if "coarse" not in memo:
-        memo["coarse"] = _unit_patches(bodies, np.arange(bodies.coarse_count), 0)
-    unit = memo["coarse"]
-    coarse_position = position[bodies.meshed][coarse_body] + scale[:, None] * np.einsum(
-        "mij,mj->mi", rot_t[coarse_body], unit[1]
-    )
-    levels = np.zeros(bodies.coarse_count, dtype=np.int64)
-    if refine:
-        size = np.sqrt(4.0 / np.sqrt(3.0) * unit[3]) * scale
-        levels = refinement_levels(
-            bodies,
-            coarse_position,
-            size,
-            position[bodies.meshed],
-            bounding_radius(bodies),
-            position[bodies.point],
+    rotation = rotation_matrices(quaternion[bodies.meshed])
+    radius = bounding_radius(bodies)
+    # beyond this distance from another body a coarse patch is never refined
+    coarse_size = np.array([np.sqrt(4.0 / np.sqrt(3.0) * m.area.max()) for m in bodies.meshes])
+    reach = bodies.scale * (coarse_size[bodies.shape] - NEAR_SIZE) / NEAR_SLOPE
+    several = bodies.meshed.size + bodies.point.size > 1
+    parts = []
+    for b in range(bodies.meshed.size):
+        influences = (
+            _influences(bodies, b, position, rotation, radius, reach[b])
+            if refine and several
+            else None
         )
-    parent, centre, normal, unit_area, curvature = _unit_layout(bodies, levels, memo)
-    body = coarse_body[parent]
+        corners, parent, refined = _body_patches(bodies, b, influences)
+        mesh = bodies.meshes[bodies.shape[b]]
+        key = ("coarse", int(bodies.shape[b]))
+        if not refined and key in memo:
+            geometry = memo[key]
+        else:
+            centre, normal, curved, curvature = _triangle_geometry(corners, mesh.semi_axes)
+            # children share their parent's exact area in proportion to their curved areas
+            share = curved / np.bincount(parent, weights=curved)[parent]
+            area = mesh.area[parent] * share
+            sources = gauss_points(np.ascontiguousarray(corners), 1.0 / mesh.semi_axes**2)
+            geometry = (corners, centre, normal, area, curvature, sources)
+            if not refined:
+                memo[key] = geometry
+        parts.append((geometry, bodies.coarse_start[b] + parent, refined))
+    corners = np.concatenate([g[0] for g, _, _ in parts])
+    centre = np.concatenate([g[1] for g, _, _ in parts])
+    normal = np.concatenate([g[2] for g, _, _ in parts])
+    unit_area = np.concatenate([g[3] for g, _, _ in parts])
+    curvature = np.concatenate([g[4] for g, _, _ in parts])
+    unit_sources = np.concatenate([g[5] for g, _, _ in parts])
+    parent = np.concatenate([p for _, p, _ in parts])
+    counts = np.array([g[1].shape[0] for g, _, _ in parts])
+    body = np.repeat(np.arange(bodies.meshed.size), counts)
+    refined = np.array([r for _, _, r in parts])
     s = bodies.scale[body]
     area = unit_area * s**2
     kt = bodies.kt[body]
     surface = np.bincount(body, weights=area, minlength=bodies.meshed.size)
+    rot_t = np.transpose(rotation, (0, 2, 1))
+    centres = position[bodies.meshed]
+    source = centres[body][:, None, :] + s[:, None, None] * np.einsum(
+        "mij,mqj->mqi", rot_t[body], unit_sources
+    )
+    pattern = hashlib.sha256(corners.tobytes() + parent.tobytes()).digest()
     return Patches(
-        position=position[bodies.meshed][body]
-        + s[:, None] * np.einsum("mij,mj->mi", rot_t[body], centre),
+        position=centres[body] + s[:, None] * np.einsum("mij,mj->mi", rot_t[body], centre),
         normal=np.einsum("mij,mj->mi", rot_t[body], normal),
         area=area,
         self_term=curvature / s * np.sqrt(area / np.pi) / 4.0,
         body=body,
-        body_start=np.searchsorted(body, np.arange(bodies.meshed.size + 1)),
+        body_start=np.concatenate(([0], np.cumsum(counts))),
         parent=parent,
+        refined=refined,
         kbar=(kt + 1.0) / 2.0,
         dkappa=1.0 - kt,
         free_density=(charge[bodies.meshed] / surface)[body],
-        frame=FramePatches(centre, normal, unit_area, curvature),
+        source=source.reshape(-1, 3),
+        size=np.sqrt(4.0 / np.sqrt(3.0) * area),
+        frame=FramePatches(centre, normal, unit_area, curvature, corners),
+        pattern=pattern,
     )
+
+
+def near_pairs(targets: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(K, 2) pairs (target i, patch j) with |targets_i - centres_j| < radii_j, sorted by
+    (j, i): the pairs whose 3-point values the near corrections replace."""
+    if targets.shape[0] == 0 or centres.shape[0] == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    hits = cKDTree(targets).query_ball_point(centres, radii, return_sorted=True)
+    counts = np.array([len(h) for h in hits], dtype=np.int64)
+    if counts.sum() == 0:
+        return np.zeros((0, 2), dtype=np.int64)
+    target = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])
+    return np.column_stack((target, np.repeat(np.arange(centres.shape[0]), counts)))

@@ -1,14 +1,26 @@
-"""Near corrections: the accurate interaction of close target-patch pairs (docs/physics.md
-section 5.4).
+"""Near corrections: the accurate interaction of close patches (docs/physics.md section 5.4).
 
-The sums give every patch's field through the 3-point rule, which is accurate to a fraction
-of a per cent once the target is a few patch sizes away; closer, the patch is integrated by
-adaptive subdivision (kernels/near_field.py) and the difference from the 3-point value is
-kept here, per unit density, for every pair (target i, patch j) with |r_i - r_j| <
-NEAR_FACTOR h_j and i != j: across bodies always, within a body when that body is refined
-(an unrefined body's own near pairs are in its shape block, bem/solve.py). Targets are the
-patches, then the point charges (for the force pass). Applying a correction is a sparse
-product in a fixed order: the same bits for any thread count.
+The sums give every patch's field through the 3-point rule, accurate to a fraction of a per
+cent once the target is a few patch sizes away; closer, the patch is integrated by adaptive
+subdivision (kernels/near_field.py), and the difference from the 3-point value is kept here,
+per unit density of the source patch.
+
+Operator (OperatorCorrections): the normal field at patch i's collocation point from patch j,
+for every pair with |r_i - r_j| < NEAR_FACTOR h_j and i != j: across bodies always, within a
+body when that body is refined (an unrefined body's own near pairs are in its shape block,
+bem/solve.py).
+
+Forces (PairCorrections): the force on a body is summed over its patches' 3-point sources,
+pair by pair of point charges, so that action equals reaction exactly. For two close patches
+i and j of different bodies the correction of the force on i is
+(a_i/3) sum_q sigma_i sigma_j [E_j(x_iq) - E_j,3(x_iq)] (accurate minus 3-point field of j at
+i's three points), and likewise on j; the pair takes the antisymmetric half of the two,
+C_ij = (G_ij - G_ji)/2 sigma_i sigma_j, on i and -C_ij on j, both at the midpoint of the two
+patches, so linear and angular momentum stay exact. A point charge k near patch j takes
+q_k sigma_j [E_j - E_j,3](p_k) and the patch's body the opposite (a point charge's own field
+is exact at the patch's points). The potential corrections at the 3-point targets serve the
+energy. Applying corrections is a sparse product in a fixed order: the same bits for any
+thread count.
 """
 
 from __future__ import annotations
@@ -27,69 +39,35 @@ NEAR_FACTOR = 2.0
 
 
 @dataclass(frozen=True)
-class NearCorrections:
-    """target (K,) index into the targets (patches, then point charges), source (K,) patch
-    index, own (K,) whether both are on one body; per unit density of the source patch:
-    normal (K,) the correction of n_i . E for patch targets (0 for point charges), field
-    (K, 3) of E (kernel units, dimensionless) and potential (K,) of phi (m)."""
+class Frames:
+    """The meshed bodies' rotation (B, 3, 3), centre (B, 3) m, scale (B,) m and
+    1/semi^2 (B, 3) of their normalised shapes: what maps a point into a patch's frame."""
 
-    target: np.ndarray
-    source: np.ndarray
-    own: np.ndarray
-    normal: np.ndarray
-    field: np.ndarray
-    potential: np.ndarray
-
-    def normal_field(self, sigma: np.ndarray, count: int) -> np.ndarray:
-        """(count,) the corrections to n_i . E at the patch targets for densities sigma (M,)."""
-        return np.bincount(self.target, weights=self.normal * sigma[self.source], minlength=count)
-
-    def field_potential(self, sigma: np.ndarray, count: int, own: bool = False):
-        """Corrections to the field (count, 3) and potential (count,) at every target, from
-        the other bodies' patches (own False: the force pass's E_other) or from the target's
-        own body's (own True)."""
-        weight = np.where(self.own == own, sigma[self.source], 0.0)
-        field = np.column_stack(
-            [
-                np.bincount(self.target, weights=self.field[:, k] * weight, minlength=count)
-                for k in range(3)
-            ]
-        )
-        potential = np.bincount(self.target, weights=self.potential * weight, minlength=count)
-        return field, potential
+    rotation: np.ndarray
+    centre: np.ndarray
+    scale: np.ndarray
+    inverse_square_semi: np.ndarray
 
 
-def near_corrections(
-    patches: Patches,
-    rotation: np.ndarray,
-    centre: np.ndarray,
-    scale: np.ndarray,
-    inverse_square_semi: np.ndarray,
-    point_position: np.ndarray,
-) -> NearCorrections:
-    """The corrections of one patch set: rotation (B, 3, 3), centre (B, 3) m and scale (B,) m
-    of the meshed bodies, inverse_square_semi (B, 3) of their normalised shapes, point charges
-    at point_position (K, 3) m."""
-    m = patches.count
-    targets = np.vstack((patches.position, point_position))
-    pairs = near_pairs(targets, patches.position, NEAR_FACTOR * patches.size)
-    i, j = pairs[:, 0], pairs[:, 1]
-    target_body = np.concatenate((patches.body, -1 - np.arange(point_position.shape[0])))
-    same = target_body[i] == patches.body[j]
-    keep = (i != j) & (~same | patches.refined[patches.body[j]])
-    pairs, i, j = pairs[keep], i[keep], j[keep]
+def _differences(patches: Patches, frames: Frames, targets: np.ndarray, pairs: np.ndarray):
+    """Per pair (target t, patch j): accurate minus 3-point field (K, 3) and potential (K,)
+    at targets[t] of patch j's unit density (kernel units)."""
+    t, j = pairs[:, 0], pairs[:, 1]
     c = patches.body[j]
-    local = np.einsum("kij,kj->ki", rotation[c], targets[i] - centre[c]) / scale[c][:, None]
+    local = (
+        np.einsum("kij,kj->ki", frames.rotation[c], targets[t] - frames.centre[c])
+        / frames.scale[c][:, None]
+    )
     exact = np.empty((pairs.shape[0], 5))
     patch_integrals(
         np.ascontiguousarray(local),
         np.ascontiguousarray(patches.frame.corners[j]),
-        np.ascontiguousarray(inverse_square_semi[c]),
+        np.ascontiguousarray(frames.inverse_square_semi[c]),
         exact,
     )
     fit = patches.frame.area[j] / exact[:, 4]  # the pieces' area to the patch's own
-    field = np.einsum("kji,kj->ki", rotation[c], exact[:, :3]) * fit[:, None]
-    potential = exact[:, 3] * fit * scale[c]
+    field = np.einsum("kji,kj->ki", frames.rotation[c], exact[:, :3]) * fit[:, None]
+    potential = exact[:, 3] * fit * frames.scale[c]
     rule = np.empty((pairs.shape[0], 4))
     three_point_values(
         *columns(targets),
@@ -98,9 +76,93 @@ def near_corrections(
         pairs,
         rule,
     )
-    field -= rule[:, :3]
-    potential -= rule[:, 3]
-    normal = np.zeros(pairs.shape[0])
-    on_patch = i < m
-    normal[on_patch] = np.einsum("ki,ki->k", patches.normal[i[on_patch]], field[on_patch])
-    return NearCorrections(i, j, same[keep], normal, field, potential)
+    return field - rule[:, :3], potential - rule[:, 3]
+
+
+@dataclass(frozen=True)
+class OperatorCorrections:
+    """target (K,), source (K,) patch indices; normal (K,) the correction of n_i . E at the
+    target's collocation point per unit density of the source (dimensionless)."""
+
+    target: np.ndarray
+    source: np.ndarray
+    normal: np.ndarray
+
+    def normal_field(self, sigma: np.ndarray, count: int) -> np.ndarray:
+        """(count,) the corrections to n_i . E at the patches for densities sigma (M,)."""
+        return np.bincount(self.target, weights=self.normal * sigma[self.source], minlength=count)
+
+
+def operator_corrections(patches: Patches, frames: Frames) -> OperatorCorrections:
+    """The operator's near corrections (module docstring)."""
+    pairs = near_pairs(patches.position, patches.position, NEAR_FACTOR * patches.size)
+    i, j = pairs[:, 0], pairs[:, 1]
+    keep = (i != j) & ((patches.body[i] != patches.body[j]) | patches.refined[patches.body[j]])
+    pairs = pairs[keep]
+    field, _ = _differences(patches, frames, patches.position, pairs)
+    normal = np.einsum("ki,ki->k", patches.normal[pairs[:, 0]], field)
+    return OperatorCorrections(pairs[:, 0], pairs[:, 1], normal)
+
+
+@dataclass(frozen=True)
+class PairCorrections:
+    """Force corrections (module docstring). Patch pairs: first, second (P,) patch indices
+    on different bodies, forward, backward (P, 3) = G_ij, G_ji (m^2: per unit density
+    squared), midpoint (P, 3) m. Point pairs: point (Q,) point-charge index, patch (Q,),
+    field (Q, 3) the field correction at the point per unit density of the patch. Energy:
+    target (R,) index into the 3-point targets then the point charges, source (R,) patch,
+    potential (R,) m, the potential correction per unit density."""
+
+    first: np.ndarray
+    second: np.ndarray
+    forward: np.ndarray
+    backward: np.ndarray
+    midpoint: np.ndarray
+    point: np.ndarray
+    patch: np.ndarray
+    field: np.ndarray
+    target: np.ndarray
+    source: np.ndarray
+    potential: np.ndarray
+
+    def potentials(self, sigma: np.ndarray, count: int) -> np.ndarray:
+        """(count,) potential corrections (kernel units) at the 3-point targets and points."""
+        return np.bincount(
+            self.target, weights=self.potential * sigma[self.source], minlength=count
+        )
+
+
+def pair_corrections(
+    patches: Patches, frames: Frames, point_position: np.ndarray
+) -> PairCorrections:
+    """The force and energy corrections of one patch set (module docstring)."""
+    m = patches.count
+    radius = NEAR_FACTOR * patches.size
+    # unordered pairs of patches of different bodies closer than either one's near radius
+    both = near_pairs(patches.position, patches.position, radius)  # (t, j): |.| < r_j
+    both = both[(patches.body[both[:, 0]] != patches.body[both[:, 1]])]
+    unordered = np.unique(np.sort(both, axis=1), axis=0).reshape(-1, 2)
+    i, j = unordered[:, 0], unordered[:, 1]
+    # fields at each patch's three points from the other patch, both ways
+    gauss = np.arange(3)
+    forward_pairs = np.column_stack((3 * np.repeat(i, 3) + np.tile(gauss, i.size), np.repeat(j, 3)))
+    backward_pairs = np.column_stack(
+        (3 * np.repeat(j, 3) + np.tile(gauss, j.size), np.repeat(i, 3))
+    )
+    forward_field, forward_potential = _differences(patches, frames, patches.source, forward_pairs)
+    backward_field, backward_potential = _differences(
+        patches, frames, patches.source, backward_pairs
+    )
+    forward = (forward_field.reshape(-1, 3, 3).sum(axis=1)) * (patches.area[i] / 3.0)[:, None]
+    backward = (backward_field.reshape(-1, 3, 3).sum(axis=1)) * (patches.area[j] / 3.0)[:, None]
+    midpoint = 0.5 * (patches.position[i] + patches.position[j])
+    # point charges near patches
+    point_pairs = near_pairs(point_position, patches.position, radius)
+    point_field, point_potential = _differences(patches, frames, point_position, point_pairs)
+    target = np.concatenate((forward_pairs[:, 0], backward_pairs[:, 0], 3 * m + point_pairs[:, 0]))
+    source = np.concatenate((forward_pairs[:, 1], backward_pairs[:, 1], point_pairs[:, 1]))
+    potential = np.concatenate((forward_potential, backward_potential, point_potential))
+    return PairCorrections(
+        i, j, forward, backward, midpoint, point_pairs[:, 0], point_pairs[:, 1], point_field,
+        target, source, potential,
+    )  # fmt: skip

@@ -50,8 +50,6 @@ def _fit(unit: np.ndarray, check: float, equivalent: float) -> np.ndarray:
 
 
 class ProxyBackend(DirectBackend):
-    sums_own_body = False
-
     def __init__(self, points: int = PROXY_POINTS):
         self.unit = sphere_points(points)
         self.up = _fit(self.unit, UP_CHECK, UP_EQUIV)
@@ -87,8 +85,8 @@ class ProxyBackend(DirectBackend):
         self.near_start = np.searchsorted(rows, np.arange(n + 1))
         self.near_body = cols.astype(np.int64)
 
-    def _downward(self, position, charge, start) -> np.ndarray:
-        """(B, K) downward equivalent charges from the far bodies' patch charges."""
+    def _downward(self, sources, charge, start) -> np.ndarray:
+        """(B, K) downward equivalent charges from the far bodies' source charges."""
         n = self.radius.size
         equivalents = []
         for unit, fit, check_ratio in (
@@ -97,7 +95,7 @@ class ProxyBackend(DirectBackend):
         ):
             check = np.empty((n, unit.shape[0]))
             proxy.sphere_potential_from_own(
-                *columns(position),
+                *columns(sources),
                 charge,
                 start,
                 self.centre,
@@ -116,44 +114,51 @@ class ProxyBackend(DirectBackend):
         )
         return (check @ self.down) * self.radius[:, None]
 
-    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
-        out = np.empty(charge.size)
+    def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
+        """Targets: the patches of the B meshed bodies; sources: their 3-point sources."""
+        out = np.empty(targets.shape[0])
         charge = np.ascontiguousarray(charge)
         proxy.near_normal_field(
-            *columns(position),
+            *columns(targets),
             *columns(normal),
+            target_body,
+            *columns(sources),
             charge,
-            body,
             start,
             self.near_start,
             self.near_body,
             out,
         )
         proxy.local_normal_field(
-            *columns(position),
+            *columns(targets),
             *columns(normal),
-            body,
+            target_body,
             self.centre,
             self.radius,
-            self._downward(position, charge, start),
+            self._downward(sources, charge, start),
             self.unit,
             DOWN_EQUIV,
             out,
         )
         return out
 
-    def field_potential_others(self, position, charge, body, start):
-        """Sources: the patches of the B meshed bodies, then point charges (one body each)."""
+    def field_potential_others(self, targets, target_body, sources, charge, start):
+        """Targets: the M patches of the B meshed bodies, then point charges; sources: the
+        patches' 3-point sources (bodies 0..B-1), then the point charges (one body each)."""
         n = self.radius.size
-        m = int(start[n])
+        m, s = int(np.count_nonzero(target_body < n)), int(start[n])
         charge = np.ascontiguousarray(charge, dtype=float)
-        patches = np.ascontiguousarray(position[:m])
-        field, potential = np.zeros((charge.size, 3)), np.zeros(charge.size)
+        patches, patch_sources = (
+            np.ascontiguousarray(targets[:m]),
+            np.ascontiguousarray(sources[:s]),
+        )
+        field, potential = np.zeros((targets.shape[0], 3)), np.zeros(targets.shape[0])
         near_field, near_potential = np.empty((m, 3)), np.empty(m)
         proxy.near_field_potential(
             *columns(patches),
-            charge[:m],
-            body[:m],
+            target_body[:m],
+            *columns(patch_sources),
+            charge[:s],
             start[: n + 1],
             self.near_start,
             self.near_body,
@@ -162,21 +167,21 @@ class ProxyBackend(DirectBackend):
         )
         proxy.local_field_potential(
             *columns(patches),
-            body[:m],
+            target_body[:m],
             self.centre,
             self.radius,
-            self._downward(patches, charge[:m], start[: n + 1]),
+            self._downward(patch_sources, charge[:s], start[: n + 1]),
             self.unit,
             DOWN_EQUIV,
             near_field,
             near_potential,
         )
         field[:m], potential[:m] = near_field, near_potential
-        if charge.size > m:  # point charges: summed directly, both ways
+        if sources.shape[0] > s:  # point charges: summed directly, both ways
             coulomb.field_and_potential_at(
-                *columns(position), *columns(position[m:]), charge[m:], field, potential
+                *columns(targets), *columns(sources[s:]), charge[s:], field, potential
             )
             coulomb.field_and_potential_at(
-                *columns(position[m:]), *columns(patches), charge[:m], field[m:], potential[m:]
+                *columns(targets[m:]), *columns(patch_sources), charge[:s], field[m:], potential[m:]
             )
         return field, potential

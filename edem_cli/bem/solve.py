@@ -4,39 +4,40 @@ With sigma = sigma_f + sigma_b the total density on each patch, the corrected eq
 docs/physics.md section 5 (medium-scaled form: kt = kappa_p/kappa_m, kbar = (kt + 1)/2,
 dkappa = 1 - kt, eps = eps0 kappa_m) plus kbar sigma_f + dkappa eps E_f . n on both sides is
 
-    kbar_i sigma_i + dkappa_i [ sum_{j != i} n_i . I_ij a_j sigma_j + s_i sigma_i ]
+    kbar_i sigma_i + dkappa_i [ sum_{j != i} n_i . I_ij sigma_j + s_i sigma_i ]
         = sigma_f,i - dkappa_i eps (E_ext + E_points)(r_i) . n_i,
 
-I_ij = (r_i - r_j)/(4 pi |r_i - r_j|^3), s_i = H_i sqrt(a_i/pi)/4 the curvature self-term and
-E_points the field of the point charges. The operator is linear in sigma. GMRES (right
-preconditioned, restarted) stops at ||b - A sigma|| <= tolerance ||b|| (its residual estimate).
+I_ij sigma_j the field at r_i of patch j's uniform density sigma_j, s_i = H_i sqrt(a_i/pi)/4
+the curvature self-term and E_points the field of the point charges. I_ij comes from the
+3-point rule, or from the accurate integral for close pairs (bem/near.py). The operator is
+linear in sigma. GMRES (right preconditioned, restarted) stops at ||b - A sigma|| <=
+tolerance ||b|| (its residual estimate).
 
-Preconditioner: block Jacobi with each (shape, kt)'s own coarse intra-particle block, the same
-in the particle frame for every body of that shape, LU-factorised once. Refined patches are
-restricted to their parent (area-weighted mean), the block system solved, the result
-prolonged to the children, and the children's deviation from their parent scaled by the
-inverse diagonal.
+Own-body part: a body whose patches are its coarse mesh uses its (shape, kt) group's block,
+Nself (P, P), built once in the normalised particle frame (it is scale-invariant) with the
+accurate integrals for its near pairs; a refined body is summed directly with its near
+corrections. Preconditioner: block Jacobi with each group's LU factors of kbar I + dkappa
+Nself: refined patches are restricted to their parent (area-weighted mean), the block system
+solved, the result prolonged to the children, and the children's deviation from their parent
+scaled by the inverse diagonal.
 """
 
 from __future__ import annotations
 
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
 from edem_cli.bem.backends import columns
-from edem_cli.bem.layout import Bodies, Patches
+from edem_cli.bem.layout import Bodies, Patches, near_pairs
+from edem_cli.bem.near import NEAR_FACTOR, OperatorCorrections
 from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix_transposed
+from edem_cli.kernels.near_field import gauss_points, patch_integrals
 
 RESTART = 60
 BLAS_FROM = 4
 """Apply a block to this many bodies at once with BLAS (a matrix product), fewer by numba."""
-REFINED_CACHE_BYTES = 1 << 30
-REFINED_BLOCK_MAX = 2500
-"""Refined bodies with more patches are summed directly (a new pattern would cost a dense
-factorisation of this size, about 0.3 s)."""
 MAX_ITERATIONS = 600
 
 
@@ -55,11 +56,36 @@ def apply_block(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return rows_times_matrix_transposed(np.ascontiguousarray(rows), matrix)
 
 
+def shape_block(mesh) -> np.ndarray:
+    """Nself (P, P) of a coarse mesh in its normalised frame: the 3-point rule for every pair,
+    the accurate integral for pairs closer than NEAR_FACTOR patch sizes, the curvature
+    self-term H sqrt(a/pi)/4 on the diagonal (dimensionless: a field per unit density)."""
+    corners = np.ascontiguousarray(mesh.vertices[mesh.triangles])
+    inv2 = 1.0 / mesh.semi_axes**2
+    sources = gauss_points(corners, inv2).reshape(-1, 3)
+    area = np.asarray(mesh.area)
+    block = block_normal_field(
+        *columns(mesh.centre), *columns(mesh.normal), *columns(sources), np.repeat(area / 3.0, 3)
+    )
+    size = np.sqrt(4.0 / np.sqrt(3.0) * area)
+    pairs = near_pairs(np.asarray(mesh.centre), np.asarray(mesh.centre), NEAR_FACTOR * size)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    i, j = pairs[:, 0], pairs[:, 1]
+    exact = np.empty((pairs.shape[0], 5))
+    patch_integrals(
+        np.ascontiguousarray(mesh.centre[i]),
+        corners[j],
+        np.ascontiguousarray(np.broadcast_to(inv2, (pairs.shape[0], 3))),
+        exact,
+    )
+    block[i, j] = np.einsum("kd,kd->k", mesh.normal[i], exact[:, :3]) * area[j] / exact[:, 4]
+    block[np.diag_indices_from(block)] = mesh.mean_curvature * np.sqrt(area / np.pi) / 4.0
+    return block
+
+
 class ShapeBlocks:
-    """Per (shape, kt) group, fixed for the run: the coarse intra-particle block of the normal
-    field with the self-terms on its diagonal, Nself (P, P), in the normalised particle frame
-    (it is scale-invariant), and the LU factors of kbar I + dkappa Nself; plus the coarse indices
-    of the group's bodies."""
+    """Per (shape, kt) group, fixed for the run: the coarse own block Nself (shape_block) and
+    the LU factors of kbar I + dkappa Nself; plus the coarse indices of the group's bodies."""
 
     def __init__(self, bodies: Bodies):
         self.groups = []
@@ -67,89 +93,47 @@ class ShapeBlocks:
         key = np.column_stack((bodies.shape.astype(float), bodies.kt))
         for shape, kt in np.unique(key, axis=0):
             members = np.flatnonzero((bodies.shape == shape) & (bodies.kt == kt))
-            mesh = bodies.meshes[int(shape)]
-            block = block_normal_field(
-                *columns(mesh.centre), *columns(mesh.normal), np.asarray(mesh.area)
-            )
-            block[np.diag_indices_from(block)] = (
-                mesh.mean_curvature * np.sqrt(mesh.area / np.pi) / 4.0
-            )
+            block = shape_block(bodies.meshes[int(shape)])
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
             self.groups.append((members, block, lu_factor(system, overwrite_a=True)))
-        self.refined = OrderedDict()
-        """(shape, kt, refinement pattern) -> (Nself, LU factors) of a refined body, built from
-        the normalised particle-frame patches (so the same bits whenever it is built: resumed
-        runs match) and kept up to REFINED_CACHE_BYTES, least recently used first out."""
 
-    def plan(self, patches: Patches) -> SolvePlan:
-        return SolvePlan(self, patches)
-
-    def refined_block(self, patches: Patches, body: int):
-        """The (Nself, LU factors) of a refined body's patch set, or None above
-        REFINED_BLOCK_MAX patches (then it is summed directly)."""
-        lo, hi = patches.body_start[body], patches.body_start[body + 1]
-        if hi - lo > REFINED_BLOCK_MAX:
-            return None
-        local = patches.parent[lo:hi] - self.bodies.coarse_start[body]
-        key = (int(self.bodies.shape[body]), float(self.bodies.kt[body]), local.tobytes())
-        if key in self.refined:
-            self.refined.move_to_end(key)
-            return self.refined[key]
-        rows = slice(lo, hi)
-        frame = patches.frame
-        block = block_normal_field(
-            *columns(frame.centre[rows]), *columns(frame.normal[rows]), frame.area[rows]
-        )
-        block[np.diag_indices_from(block)] = (
-            frame.curvature[rows] * np.sqrt(frame.area[rows] / np.pi) / 4.0
-        )
-        kt = self.bodies.kt[body]
-        system = (1.0 - kt) * block
-        system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-        entry = (block, lu_factor(system, overwrite_a=True))
-        self.refined[key] = entry
-        while sum(2 * b.nbytes for b, _ in self.refined.values()) > REFINED_CACHE_BYTES:
-            self.refined.popitem(last=False)
-        return entry
+    def plan(self, patches: Patches, corrections: OperatorCorrections) -> SolvePlan:
+        return SolvePlan(self, patches, corrections)
 
 
 class SolvePlan:
     """The operator and preconditioner for one patch set. Bodies whose patches are their coarse
-    mesh use the fixed blocks (batched matrix products), refined bodies their cached block if
-    there is one; the other refined bodies are summed directly."""
+    mesh use the fixed blocks (batched matrix products); refined bodies are summed directly,
+    with their near corrections."""
 
-    def __init__(self, blocks: ShapeBlocks, patches: Patches):
+    def __init__(self, blocks: ShapeBlocks, patches: Patches, corrections: OperatorCorrections):
         self.patches = patches
+        self.corrections = corrections
         start = patches.body_start
-        plain = np.diff(start) == np.diff(blocks.bodies.coarse_start)  # no patch refined
-        cached = np.zeros(plain.size, dtype=bool)
-        self.cached = []
-        for body in np.flatnonzero(~plain):
-            entry = blocks.refined_block(patches, body)
-            if entry is not None:
-                cached[body] = True
-                self.cached.append((slice(start[body], start[body + 1]), *entry))
+        plain = ~patches.refined
         self.groups = []
         for members, block, factors in blocks.groups:
             size = block.shape[0]
-            coarse = members[~cached[members]]  # cached bodies are preconditioned exactly
             self.groups.append(
                 (
                     (start[members][:, None] + np.arange(size)).ravel(),
-                    (blocks.bodies.coarse_start[coarse][:, None] + np.arange(size)).ravel(),
+                    (blocks.bodies.coarse_start[members][:, None] + np.arange(size)).ravel(),
                     plain[members].repeat(size),
                     size,
                     block,
                     factors,
                 )
             )
-        plain |= cached  # summed with their own blocks
-        self.refined_rows = np.flatnonzero(~plain[patches.body])
+        self.refined_rows = np.flatnonzero(patches.refined[patches.body])
         self.coarse_count = blocks.bodies.coarse_count
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
         weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
         self.coarse_weight = np.where(weight > 0, weight, 1.0)
+
+    def source_charge(self, sigma: np.ndarray) -> np.ndarray:
+        """(3 M,) the charge of each 3-point source for densities sigma (M,)."""
+        return np.repeat(sigma * self.patches.area / 3.0, 3)
 
     def own_normal_field(self, sigma: np.ndarray) -> np.ndarray:
         """(M,) normal field at each patch of its own body's charges, self-term included."""
@@ -158,18 +142,18 @@ class SolvePlan:
         for rows, _, plain, size, block, _ in self.groups:
             rows = rows[plain]
             out[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
-        for rows, block, _ in self.cached:
-            out[rows] = apply_block(block, sigma[rows][None, :])[0]
         if self.refined_rows.size:
             part = np.empty(self.refined_rows.size)
             normal_field(
                 *columns(p.position),
                 *columns(p.normal),
-                sigma * p.area,
                 p.body,
-                p.body_start,
-                self.refined_rows,
+                *columns(p.source),
+                self.source_charge(sigma),
+                p.source_start,
                 True,
+                np.arange(p.count),
+                self.refined_rows,
                 part,
             )
             out[self.refined_rows] = (
@@ -180,8 +164,11 @@ class SolvePlan:
     def apply(self, backend, sigma: np.ndarray) -> np.ndarray:
         """A sigma (see the module docstring)."""
         p = self.patches
-        field = backend.normal_field(p.position, p.normal, sigma * p.area, p.body, p.body_start)
-        field += p.self_term * sigma if backend.sums_own_body else self.own_normal_field(sigma)
+        field = backend.normal_field(
+            p.position, p.normal, p.body, p.source, self.source_charge(sigma), p.source_start
+        )
+        field += self.own_normal_field(sigma)
+        field += self.corrections.normal_field(sigma, p.count)
         return p.kbar * sigma + p.dkappa * field
 
     def precondition(self, residual: np.ndarray) -> np.ndarray:
@@ -193,10 +180,7 @@ class SolvePlan:
         solved = np.zeros_like(coarse)
         for _, index, _, size, _, factors in self.groups:
             solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
-        out = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
-        for rows, _, factors in self.cached:
-            out[rows] = lu_solve(factors, residual[rows])
-        return out
+        return solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
 
 
 def gmres(

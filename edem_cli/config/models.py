@@ -101,8 +101,12 @@ class Electrostatics(Strict):
     update_every: Annotated[int, Field(ge=1)] = 1
     """Solve every this many steps; forces, torques and energy are held in between."""
     local_refinement: bool = True
-    """Split patches near another body into 4 or 16 children for the solve (accuracy at
-    close range; see bem/layout.py)."""
+    """Refine the patches near other bodies and point charges, graded by the distance
+    (accuracy at close range; bem/layout.py)."""
+    contact_gap: Annotated[float, Field(ge=0, le=0.1)] = 1e-3
+    """Smallest gap at which the solve sees two bodies, as a fraction of the smaller smallest
+    semi-axis: closer pairs, touching and overlapping ones included, are seen that far apart
+    (bem/contact_gap.py)."""
     write_surface_charge: bool = False
     """Write the meshes and every coarse patch's total charge density to the trajectory."""
 
@@ -110,7 +114,7 @@ class Electrostatics(Strict):
 class Output(Strict):
     writers: list[_registered(WRITERS)] = []
     """Writers to run besides the trajectory and the checkpoint, which always run: names of
-    io/writers.py's WRITERS (each writes at time.output_every)."""
+    io/writers.py's WRITERS (each on its own cadence; thermo at time.output_every)."""
 
 
 class Material(Strict):

@@ -65,6 +65,19 @@ def clear(folder: Path) -> None:
         (folder / name).unlink(missing_ok=True)
 
 
+def _resolved(case_toml: str) -> dict:
+    """A stored case as this edem resolves it: keys added since it was written get their
+    defaults, so that a checkpoint of an older edem compares equal to the same case today.
+    A stored case that no longer validates is compared as it is."""
+    from edem_cli.config.load import case_to_toml, validate_case
+
+    data = parse_toml(case_toml, "checkpoint")
+    try:
+        return parse_toml(case_to_toml(validate_case(data, "checkpoint")), "checkpoint")
+    except CaseError:
+        return data
+
+
 def resumable_checkpoint(folder: Path, case_toml: str):
     """The folder's checkpoint, if it can be read and belongs to the same case (only
     time.steps or time.duration may differ)."""
@@ -78,7 +91,7 @@ def resumable_checkpoint(folder: Path, case_toml: str):
             f"--resume: {str(path)!r} cannot be read as an edem checkpoint "
             f"({exc}); it may be damaged. Start again with --overwrite."
         ) from None
-    stored, new = parse_toml(checkpoint.case_toml, "checkpoint"), parse_toml(case_toml, "case")
+    stored, new = _resolved(checkpoint.case_toml), parse_toml(case_toml, "case")
     for data in (stored, new):
         for key in RESUMABLE_KEYS:
             data.get("time", {}).pop(key, None)

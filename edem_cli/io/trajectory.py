@@ -22,6 +22,7 @@ import h5py
 import numpy as np
 
 from edem_cli import __version__
+from edem_cli.io.writers import kept_on_resume
 from edem_cli.state import ParticleState
 
 FORMAT = "edem-trajectory"
@@ -121,9 +122,7 @@ class TrajectoryWriter:
         off-cadence final frame at that step (an uninterrupted run would not have it)."""
         file = h5py.File(path, "r+")
         steps = file["frames/step"][:]
-        keep = (steps < keep_through_step) | (
-            (steps == keep_through_step) & (steps % output_every == 0)
-        )
+        keep = kept_on_resume(steps, keep_through_step, output_every)
         count = int(np.count_nonzero(keep))
         if count and not keep[:count].all():
             file.close()

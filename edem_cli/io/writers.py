@@ -50,7 +50,7 @@ class RunContext:
 
 class Writer(Protocol):
     def due(self, step: int) -> bool:
-        """Whether the writer writes after `step` (the run's last step included)."""
+        """Whether the writer writes at `step` (the run's last step included)."""
 
     def next_due(self, step: int) -> int:
         """The first step after `step` at which it is due (the runner stops there)."""
@@ -67,9 +67,9 @@ class Writer(Protocol):
 
 @dataclass(frozen=True)
 class WriterEntry:
-    """open(context) -> Writer; files: what the writer writes in the run folder (a fresh
-    run refuses nothing else, --overwrite deletes these); always: runs in every run; syncs:
-    a sync point (see the module docstring)."""
+    """open(context) -> Writer; files: what the writer writes in the run folder (what
+    --overwrite may delete; any other file in the folder makes it refuse); always: runs in
+    every run; syncs: a sync point, run after every other writer (module docstring)."""
 
     open: Callable[[RunContext], Writer]
     files: tuple[str, ...]
@@ -145,20 +145,30 @@ class CheckpointOutput(Cadence):
         super().__init__(context.sim.case.time.checkpoint_every, context.sim.steps)
         self.context = context
         self.path = context.folder / "checkpoint.h5"
+        self.written = context.state.step if context.resume else -1
+        """The step of the checkpoint on disk (a resumed run starts from one)."""
 
-    def write(self) -> None:
+    def _checkpoint(self) -> bool:
+        """Write the checkpoint of the current step unless it is on disk already."""
         from edem_cli.io.checkpoint import write_checkpoint
 
         context = self.context
         state = context.state
+        if self.written == state.step:
+            return False
         write_checkpoint(
             self.path, state, context.stepper.stage_arrays(), context.sim.dt, context.case_toml
         )
-        if 0 < state.step < context.sim.steps:
-            context.log(f"checkpoint at step {state.step}")
+        self.written = state.step
+        return True
+
+    def write(self) -> None:
+        step = self.context.state.step
+        if self._checkpoint() and 0 < step < self.context.sim.steps:
+            self.context.log(f"checkpoint at step {step}")
 
     def save(self) -> None:
-        self.write()
+        self._checkpoint()  # the runner logs the interruption
 
     def close(self) -> None:
         pass
@@ -179,36 +189,36 @@ THERMO_COLUMNS = (
 (particle-particle), the largest particle speed (m/s)."""
 
 
-class ThermoOutput(Cadence):
-    """thermo.csv: one row per trajectory frame (THERMO_COLUMNS), flushed row by row so that
-    a running job can be watched (`tail -f`). A resumed run drops the rows after its
-    checkpoint, as the trajectory does its frames."""
+def kept_on_resume(step, keep_through_step: int, every: int):
+    """Whether output written at `step` survives a resume from the checkpoint at
+    keep_through_step: everything before it, and the output at it if that is on the writer's
+    cadence (an uninterrupted run would not have an off-cadence final one). Works on arrays."""
+    return (step < keep_through_step) | ((step == keep_through_step) & (step % every == 0))
 
-    def __init__(self, context: RunContext):
-        sim, state = context.sim, context.state
-        super().__init__(sim.case.time.output_every, sim.steps)
+
+class RowLog(Cadence):
+    """A CSV file of one row per due step (step first), flushed row by row so that a running
+    job can be watched (`tail -f`). Opened for a resumed run, it drops the rows that
+    kept_on_resume does not keep (and a row cut short by a kill), atomically. Subclasses give
+    `filename`, `columns` and write() (calling row())."""
+
+    filename = ""
+    columns: tuple[str, ...] = ()
+
+    def __init__(self, context: RunContext, every: int):
+        super().__init__(every, context.sim.steps)
         self.stepper = context.stepper
-        path = context.folder / "thermo.csv"
+        path = context.folder / self.filename
         if context.resume and path.exists():
-            _truncate_rows(path, state.step, self.every)
+            _truncate_rows(path, context.state.step, self.every, len(self.columns))
             self.handle = open(path, "a", newline="", encoding="utf-8")  # noqa: SIM115
         else:
             self.handle = open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115
-            self.handle.write(",".join(THERMO_COLUMNS) + "\n")
+            self.handle.write(",".join(self.columns) + "\n")
         self.rows = csv.writer(self.handle, lineterminator="\n")
 
-    def write(self) -> None:
-        import numpy as np
-
-        stepper = self.stepper
-        state = stepper.state
-        energies = stepper.energies()
-        speed = np.sqrt((state.velocity**2).sum(axis=1)).max() if state.count else 0.0
-        self.rows.writerow(
-            [state.step, repr(state.step * stepper.sim.dt)]
-            + [repr(float(energies[name])) for name in THERMO_COLUMNS[2:7]]
-            + [stepper.contact.touching_pairs(), repr(float(speed))]
-        )
+    def row(self, values) -> None:
+        self.rows.writerow(values)
         self.handle.flush()
 
     def save(self) -> None:
@@ -219,14 +229,39 @@ class ThermoOutput(Cadence):
         self.handle.close()
 
 
-def _truncate_rows(path: Path, keep_through_step: int, every: int) -> None:
-    """Keep the header and the rows of steps below `keep_through_step`, and the row at it if
-    it is on the cadence (as TrajectoryWriter.reopen does with frames)."""
+class ThermoOutput(RowLog):
+    """thermo.csv: one row per trajectory frame (THERMO_COLUMNS)."""
+
+    filename = "thermo.csv"
+    columns = THERMO_COLUMNS
+
+    def __init__(self, context: RunContext):
+        super().__init__(context, context.sim.case.time.output_every)
+
+    def write(self) -> None:
+        import numpy as np
+
+        stepper = self.stepper
+        state = stepper.state
+        energies = stepper.energies()
+        speed = np.sqrt((state.velocity**2).sum(axis=1)).max() if state.count else 0.0
+        self.row(
+            [state.step, repr(state.step * stepper.sim.dt)]
+            + [repr(float(energies[name])) for name in THERMO_COLUMNS[2:7]]
+            + [stepper.contact.touching_pairs(), repr(float(speed))]
+        )
+
+
+def _truncate_rows(path: Path, keep_through_step: int, every: int, width: int) -> None:
+    """Keep the header and the rows that kept_on_resume keeps; a row that is not `width`
+    fields with a whole step first (the tail of a killed write) goes too."""
     lines = path.read_text(encoding="utf-8").splitlines(keepends=True)
     kept = lines[:1]
     for line in lines[1:]:
-        step = int(line.split(",", 1)[0])
-        if step < keep_through_step or (step == keep_through_step and step % every == 0):
+        fields = line.rstrip("\n").split(",")
+        if not line.endswith("\n") or len(fields) != width or not fields[0].isdigit():
+            continue
+        if kept_on_resume(int(fields[0]), keep_through_step, every):
             kept.append(line)
     temporary = path.with_name(path.name + ".tmp")
     temporary.write_text("".join(kept), encoding="utf-8")
@@ -254,8 +289,10 @@ WRITERS.register(
 
 
 def run_writers(names: list[str]) -> list[tuple[str, WriterEntry]]:
-    """The writers of a run, in registration order: those that always run and those named."""
-    return [(name, entry) for name, entry in WRITERS.items() if entry.always or name in names]
+    """The writers of a run: those that always run and those named, in registration order,
+    except that the sync points (the checkpoint) come last, after every writer they sync."""
+    chosen = [(name, entry) for name, entry in WRITERS.items() if entry.always or name in names]
+    return [w for w in chosen if not w[1].syncs] + [w for w in chosen if w[1].syncs]
 
 
 def run_files() -> tuple[str, ...]:

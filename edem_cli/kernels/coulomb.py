@@ -1,11 +1,15 @@
 """Direct Coulomb sums for the boundary-element solve (docs/physics.md section 5).
 
-Kernel units: a charge q_j at r_j gives the field q_j (r - r_j) / (4 pi |r - r_j|^3) and the
-potential q_j / (4 pi |r - r_j|); divide by eps = eps0 kappa_m for SI (V/m, V). Charges are
-stored body by body: body b owns sources start[b]:start[b + 1], and `body` (M,) names each
-one's body. Every sum runs either over the target's OWN body (own=True) or over all OTHER
-bodies (own=False); a source at the target's own position (its own patch) is skipped, the
-patch self-terms being added by the caller. Coordinates come as separate x, y, z arrays so the
+Kernel units: a charge q_j at s_j gives the field q_j (r - s_j) / (4 pi |r - s_j|^3) and the
+potential q_j / (4 pi |r - s_j|); divide by eps = eps0 kappa_m for SI (V/m, V).
+
+Targets and sources are separate sets. Targets are the patches' collocation points (and point
+charges); sources are the points of the 3-point rule of every patch (three per patch, patch by
+patch: sources 3p, 3p + 1, 3p + 2 belong to patch p, each carrying a third of its charge) and
+point charges. Sources are stored body by body: body b owns sources start[b]:start[b + 1], and
+target i belongs to body target_body[i]. A sum runs over all OTHER bodies' sources, or over
+the target's OWN body's, less its own patch's sources (own_patch[i] >= 0; their part is the
+patch's self-term, added by the caller). Coordinates come as separate x, y, z arrays so the
 inner loops vectorise. Each target is summed by one thread in source order, so the results do
 not depend on the thread count (docs/architecture.md, rule 8).
 """
@@ -14,6 +18,8 @@ import numpy as np
 from numba import njit, prange
 
 INV_FOUR_PI = 1.0 / (4.0 * np.pi)
+SOURCES_PER_PATCH = 3
+"""The 3-point rule: a patch's charge sits at three points (kernels/near_field.py)."""
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -45,52 +51,69 @@ def store_field(field, potential, i, ex, ey, ez, phi, add):
 
 
 @njit(cache=True, inline="always")
-def _ranges(i, body, start, own, m):
-    """The one or two source ranges (lo1, hi1, lo2, hi2) summed for target i."""
-    b = body[i]
+def _ranges(b, start, own, m, skip_lo, skip_hi):
+    """The source ranges (lo1, hi1, lo2, hi2) summed for a target of body b: its own body's
+    sources less [skip_lo, skip_hi) (own), or all other bodies' (not own)."""
     # One return: an early return in an inline function slows the caller's loop severalfold.
     if own:
-        lo1, hi1, lo2, hi2 = start[b], start[b + 1], 0, 0
+        lo1, hi1, lo2, hi2 = start[b], skip_lo, skip_hi, start[b + 1]
     else:
         lo1, hi1, lo2, hi2 = 0, start[b], start[b + 1], m
     return lo1, hi1, lo2, hi2
 
 
+@njit(cache=True, inline="always")
+def _skip(own_patch, i, b, start):
+    """The sources of target i's own patch (an empty range when own_patch[i] < 0)."""
+    p = own_patch[i]
+    if p < 0:
+        return start[b], start[b]
+    return SOURCES_PER_PATCH * p, SOURCES_PER_PATCH * (p + 1)
+
+
 @njit(cache=True, parallel=True, fastmath=True)
-def normal_field(x, y, z, nx, ny, nz, charge, body, start, rows, own, out):
-    """out[r] = n_i . sum_j q_j (r_i - r_j) / (4 pi |r_i - r_j|^3) for each target i = rows[r],
-    over its own body's sources or all other bodies' (`own`); the operator's off-diagonal
-    part."""
-    m = x.shape[0]
+def normal_field(
+    tx, ty, tz, nx, ny, nz, target_body, sx, sy, sz, charge, start, own, own_patch, rows, out
+):
+    """out[r] = n_i . sum_j q_j (t_i - s_j) / (4 pi |t_i - s_j|^3) for each target i = rows[r],
+    over its own body's sources less its own patch's (own), or all other bodies' (not own):
+    the operator's off-diagonal part."""
+    m = sx.shape[0]
     for r in prange(rows.shape[0]):
         i = rows[r]
-        xi, yi, zi = x[i], y[i], z[i]
+        b = target_body[i]
+        xi, yi, zi = tx[i], ty[i], tz[i]
         ax, ay, az = nx[i], ny[i], nz[i]
-        lo1, hi1, lo2, hi2 = _ranges(i, body, start, own, m)
+        skip_lo, skip_hi = _skip(own_patch, i, b, start)
+        lo1, hi1, lo2, hi2 = _ranges(b, start, own, m, skip_lo, skip_hi)
         total = 0.0
         for j in range(lo1, hi1):
-            dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+            dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
             inv = _inverse_distance(dx, dy, dz)
             total += charge[j] * (ax * dx + ay * dy + az * dz) * inv * inv * inv
         for j in range(lo2, hi2):
-            dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+            dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
             inv = _inverse_distance(dx, dy, dz)
             total += charge[j] * (ax * dx + ay * dy + az * dz) * inv * inv * inv
         out[r] = total * INV_FOUR_PI
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def field_and_potential(x, y, z, charge, body, start, own, field, potential):
-    """field (M, 3) and potential (M,) at every source position from its own body's charges or
-    all other bodies' (`own`)."""
-    m = x.shape[0]
-    for i in prange(m):
-        xi, yi, zi = x[i], y[i], z[i]
-        lo1, hi1, lo2, hi2 = _ranges(i, body, start, own, m)
+def field_and_potential(
+    tx, ty, tz, target_body, sx, sy, sz, charge, start, own, own_patch, field, potential
+):
+    """field (T, 3) and potential (T,) at every target from its own body's sources less its
+    own patch's (own), or from all other bodies' sources (not own)."""
+    m = sx.shape[0]
+    for i in prange(tx.shape[0]):
+        b = target_body[i]
+        xi, yi, zi = tx[i], ty[i], tz[i]
+        skip_lo, skip_hi = _skip(own_patch, i, b, start)
+        lo1, hi1, lo2, hi2 = _ranges(b, start, own, m, skip_lo, skip_hi)
         ex = ey = ez = phi = 0.0
         for lo, hi in ((lo1, hi1), (lo2, hi2)):
             for j in range(lo, hi):
-                dx, dy, dz = xi - x[j], yi - y[j], zi - z[j]
+                dx, dy, dz = xi - sx[j], yi - sy[j], zi - sz[j]
                 fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
                 ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         store_field(field, potential, i, ex, ey, ez, phi, False)
@@ -111,18 +134,23 @@ def field_and_potential_at(tx, ty, tz, sx, sy, sz, charge, field, potential):
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def block_normal_field(x, y, z, nx, ny, nz, area):
-    """The dense (P, P) matrix N_ij = n_i . (r_i - r_j) a_j / (4 pi |r_i - r_j|^3), zero on
-    the diagonal: one shape's intra-particle block of the operator (particle frame)."""
-    p = x.shape[0]
+def block_normal_field(tx, ty, tz, nx, ny, nz, sx, sy, sz, weight):
+    """The dense (P, P) matrix N_ij = n_i . sum_q w_jq (t_i - s_jq) / (4 pi |t_i - s_jq|^3)
+    of one body's patches (P targets, 3 P sources patch by patch), zero on the diagonal: the
+    3-point part of a body's own block of the operator (the near entries are replaced by the
+    caller)."""
+    p = tx.shape[0]
     block = np.empty((p, p))
     for i in prange(p):
         for j in range(p):
-            dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
-            inv = _inverse_distance(dx, dy, dz)
-            block[i, j] = (
-                (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv * area[j] * INV_FOUR_PI
-            )
+            total = 0.0
+            if j != i:
+                for q in range(SOURCES_PER_PATCH):
+                    s = SOURCES_PER_PATCH * j + q
+                    dx, dy, dz = tx[i] - sx[s], ty[i] - sy[s], tz[i] - sz[s]
+                    inv = _inverse_distance(dx, dy, dz)
+                    total += weight[s] * (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv
+            block[i, j] = total * INV_FOUR_PI
     return block
 
 
@@ -140,3 +168,21 @@ def rows_times_matrix_transposed(rows, matrix):
             total += matrix[j, i] * rows[g, i]
         out[g, j] = total
     return out
+
+
+@njit(cache=True)
+def three_point_values(tx, ty, tz, sx, sy, sz, weight, pairs, out):
+    """out[k] = (E_x, E_y, E_z, phi) at target pairs[k, 0] of patch pairs[k, 1]'s three
+    sources (weights w), kernel units: what the sums give for a near pair, which the near
+    corrections replace."""
+    for k in range(pairs.shape[0]):
+        i, j = pairs[k, 0], pairs[k, 1]
+        ex = ey = ez = phi = 0.0
+        for q in range(SOURCES_PER_PATCH):
+            s = SOURCES_PER_PATCH * j + q
+            fx, fy, fz, p = field_terms(weight[s], tx[i] - sx[s], ty[i] - sy[s], tz[i] - sz[s])
+            ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
+        out[k, 0] = ex * INV_FOUR_PI
+        out[k, 1] = ey * INV_FOUR_PI
+        out[k, 2] = ez * INV_FOUR_PI
+        out[k, 3] = phi * INV_FOUR_PI

@@ -67,7 +67,8 @@ def pair_gap(xb, rows_b, semi_b, xc, rows_c, semi_c):
     scale = max(semi_b.max(), semi_c.max())
     value, hb, hc = _value(m, delta, sb, sc)
     iterations = 0
-    for iterations in range(1, MAX_ITERATIONS + 1):
+    for step in range(1, MAX_ITERATIONS + 1):
+        iterations = step
         gb, gc = sb @ m / hb, sc @ m / hc
         grad = delta - gb - gc
         radial = grad @ m
@@ -108,3 +109,18 @@ def pair_gap(xb, rows_b, semi_b, xc, rows_c, semi_c):
     pb = xb + sb @ m / hb
     pc = xc - sc @ m / hc
     return value, m, pb, pc, iterations
+
+
+@njit(cache=True)
+def pair_gaps(pairs, centre, rows, semi):
+    """Signed distances (P,) m and common normals (P, 3) (from the first body to the second)
+    of the pairs (P, 2) of bodies with centres (N, 3) m, rotation rows (N, 9) and semi-axes
+    (N, 3) m, in pair order."""
+    gap = np.empty(pairs.shape[0])
+    normal = np.empty((pairs.shape[0], 3))
+    for p in range(pairs.shape[0]):
+        b, c = pairs[p, 0], pairs[p, 1]
+        value, m, _, _, _ = pair_gap(centre[b], rows[b], semi[b], centre[c], rows[c], semi[c])
+        gap[p] = value
+        normal[p] = m
+    return gap, normal

@@ -4,8 +4,9 @@ is reproduced by K equivalent charges on a sphere just around the body (upward),
 of all far bodies inside a body's bounding sphere by K charges on a larger sphere (downward).
 
 Kernel units as in coulomb.py (field q (r - s)/(4 pi |r - s|^3), potential q/(4 pi |r - s|)).
-Body b has centre c_b, radius R_b and owns sources start[b]:start[b + 1]; `unit` (K, 3) are
-points on the unit sphere. Each target is summed by one thread in a fixed order.
+Body b has centre c_b, radius R_b and owns sources start[b]:start[b + 1]; targets (patch
+collocation points) name their body in target_body; `unit` (K, 3) are points on the unit
+sphere. Each target is summed by one thread in a fixed order.
 """
 
 from numba import njit, prange
@@ -81,7 +82,7 @@ def far_check_potential(
 
 @njit(cache=True, parallel=True, fastmath=True)
 def local_normal_field(x, y, z, nx, ny, nz, body, centre, radius, equivalent, unit, ratio, out):
-    """out[i] += n_i . field at patch i of its body's downward equivalent charges
+    """out[i] += n_i . field at target i (of body body[i]) of its body's downward equivalent charges
     equivalent[b, e] at c_b + ratio R_b unit_e."""
     k_count = unit.shape[0]
     for i in prange(x.shape[0]):
@@ -116,31 +117,36 @@ def local_field_potential(x, y, z, body, centre, radius, equivalent, unit, ratio
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def near_normal_field(x, y, z, nx, ny, nz, charge, body, start, near_start, near_body, out):
-    """out[i] = n_i . field at patch i of the charges of the bodies near its own
+def near_normal_field(
+    tx, ty, tz, nx, ny, nz, target_body, sx, sy, sz, charge, start, near_start, near_body, out
+):
+    """out[i] = n_i . field at target i of the sources of the bodies near its own
     (near_body[near_start[b]:near_start[b + 1]], own body excluded)."""
-    for i in prange(x.shape[0]):
-        b = body[i]
+    for i in prange(tx.shape[0]):
+        b = target_body[i]
         total = 0.0
         for t in range(near_start[b], near_start[b + 1]):
             c = near_body[t]
             for j in range(start[c], start[c + 1]):
-                dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
+                dx, dy, dz = tx[i] - sx[j], ty[i] - sy[j], tz[i] - sz[j]
                 inv = _inverse_distance(dx, dy, dz)
                 total += charge[j] * (nx[i] * dx + ny[i] * dy + nz[i] * dz) * inv * inv * inv
         out[i] = total * INV_FOUR_PI
 
 
 @njit(cache=True, parallel=True, fastmath=True)
-def near_field_potential(x, y, z, charge, body, start, near_start, near_body, field, potential):
-    """field (M, 3) and potential (M,) at each source from the bodies near its own."""
-    for i in prange(x.shape[0]):
-        b = body[i]
+def near_field_potential(
+    tx, ty, tz, target_body, sx, sy, sz, charge, start, near_start, near_body, field, potential
+):
+    """field (T, 3) and potential (T,) at each target from the sources of the bodies near its
+    own."""
+    for i in prange(tx.shape[0]):
+        b = target_body[i]
         ex = ey = ez = phi = 0.0
         for t in range(near_start[b], near_start[b + 1]):
             c = near_body[t]
             for j in range(start[c], start[c + 1]):
-                dx, dy, dz = x[i] - x[j], y[i] - y[j], z[i] - z[j]
+                dx, dy, dz = tx[i] - sx[j], ty[i] - sy[j], tz[i] - sz[j]
                 fx, fy, fz, p = field_terms(charge[j], dx, dy, dz)
                 ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + p
         store_field(field, potential, i, ex, ey, ez, phi, False)

@@ -140,6 +140,7 @@ class ContactStage:
             and kept.overlap is self.overlap
             and kept.position is state.position
             and kept.omega_in is omega_inertial
+            and (kept.rotation is None or kept.rotation is rotation)
         ):
             return kept
         sim = self.sim

@@ -45,6 +45,7 @@ class ElectrostaticStage:
                 config.backend,
                 config.local_refinement,
                 mesh_cache_dir(),
+                config.contact_gap,
             )
         if held and self.solver is not None:
             self.solver.restore(held)

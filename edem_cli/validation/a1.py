@@ -11,10 +11,11 @@ The draft's eq. (A1) is misprinted (its factor 1/(1 + (d/R)^(2(n+1))) diverges f
 the force on the charge, -dU/dd (references.point_charge_sphere_force), is reported too
 (normalised by F0 = q^2/(eps0 kappa_m R^2)), not graded.
 
-edem side: edem_cli.bem.InducedCharge, the solver of the electrostatics stage of `edem run`,
-with the case-file defaults (tolerance, backend, local refinement) and the run's mesh cache.
-The charge is a sphere of radius 1e-7 R whose permittivity equals the medium's: the solver
-treats such a body as an exact point charge (bem/layout.py). Units: SI (R = 1 mm, q = 1 pC).
+edem side: edem_cli.bem.induced_charge.InducedCharge, the solver of the electrostatics stage of
+`edem run`, with the case-file defaults (tolerance, backend, local refinement) and the run's
+mesh cache. The charge is a sphere of radius 1e-7 R whose permittivity equals the medium's:
+the solver treats such a body as an exact point charge (bem/layout.py). Units: SI (R = 1 mm,
+q = 1 pC).
 
 Grading (per row): |U/U_ref - 1| <= 1% for d/R >= 0.2, <= 3% for 0.1 <= d/R < 0.2 and <= 5%
 below 0.1. Headline: the largest error at d/R >= 0.2, at 956 patches, kt = 2.5 (the value of

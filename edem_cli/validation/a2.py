@@ -12,8 +12,8 @@ the "1 +" of the second bracket. Normalisation: M_hat = M / (eps_m b^3 E0^2), wh
 reference values of docs/physics.md section 7 (|M_y| = |M_z| = 2.21272 at a = 2 ... 19.13287
 at a = 8) directly comparable.
 
-edem side: edem_cli.bem.InducedCharge with the case-file defaults, 956 patches per unit
-sphere (the mesh scales the count with the surface area: Table 1), the run's mesh cache. The
+edem side: edem_cli.bem.induced_charge.InducedCharge with the case-file defaults, 956 patches per
+unit sphere (the mesh scales the count with the surface area: Table 1), the run's mesh cache. The
 spheroid has a generic orientation q; the inertial field is R(q)^T E0 (1, 1, 1) and the torque
 is rotated back, M_p = R(q) M_in, so the frame handling of a run is exercised too.
 Units: SI (b = 1 mm, E0 = 100 kV/m).

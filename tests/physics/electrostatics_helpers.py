@@ -150,6 +150,37 @@ def bound_density(sol) -> np.ndarray:
 # --------------------------------------------------------------------------- dense BEM
 
 
+def _onto_ellipsoid(points, semi):
+    """Points (n, 3) moved onto x^T D^-2 x = 1 along the gradient (Newton), particle frame."""
+    inv2 = 1.0 / np.asarray(semi, float) ** 2
+    p = np.array(points, dtype=float)
+    for _ in range(50):
+        g = p * inv2
+        f = (p * g).sum(axis=1) - 1.0
+        p -= (0.5 * f / (g * g).sum(axis=1))[:, None] * g
+    return p
+
+
+def _pieces(corners, semi, levels):
+    """Centroids (T, 4**levels, 3), projected, and flat areas (T, 4**levels) of the pieces of
+    curved triangles (T, 3, 3) after `levels` midpoint subdivisions (particle frame)."""
+    tris = corners[:, None]
+    for _ in range(levels):
+        a, b, c = tris[..., 0, :], tris[..., 1, :], tris[..., 2, :]
+        shape = a.shape
+        ab, bc, ca = (
+            _onto_ellipsoid(((u + v) / 2).reshape(-1, 3), semi).reshape(shape)
+            for u, v in ((a, b), (b, c), (c, a))
+        )
+        kids = [(a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca)]
+        tris = np.concatenate([np.stack(k, axis=-2) for k in kids], axis=1)
+    centre = _onto_ellipsoid(tris.mean(axis=2).reshape(-1, 3), semi).reshape((*tris.shape[:2], 3))
+    area = 0.5 * np.linalg.norm(
+        np.cross(tris[..., 1, :] - tris[..., 0, :], tris[..., 2, :] - tris[..., 0, :]), axis=-1
+    )
+    return centre, area
+
+
 def dense_reference(
     sol,
     semi_axes,
@@ -164,26 +195,51 @@ def dense_reference(
     """Solve docs/physics.md section 5 (medium-scaled form) from scratch on edem's patch set and
     return (sigma (M,), forces (B, 3), torques (B, 3)) on the meshed bodies.
 
-    Only the patch geometry (position, normal, area, body) is taken from `sol`; the self-term
-    H sqrt(a/pi)/4 uses the mean curvature computed here from the true ellipsoid. The dense
-    system kbar_i sigma_i + dkappa_i [sum_j n_i.I_ij a_j sigma_j + s_i sigma_i] =
-    sigma_f,i - dkappa_i eps (E_ext + E_points).n_i is solved by LU, then any net bound charge
-    per body is removed (spread uniformly), then F_b = sum_i q_i E_other(r_i) and
-    M_b = sum_i (r_i - x_b) x q_i E_other(r_i). Keep M small (M^2 doubles)."""
+    Taken from `sol`: the patches' collocation points, normals, areas, bodies and corners. Each
+    patch's charge sits at the three points of the 3-point rule (barycentric (2/3, 1/6, 1/6),
+    projected onto the ellipsoid here); a target closer than 2 patch sizes to a patch of its
+    own body integrates that patch over 256 pieces instead (there must be no such pair across
+    bodies: the bodies are meant to be apart); the self-term is H sqrt(a/pi)/4 with H computed
+    here. The dense system kbar_i sigma_i + dkappa_i [sum_j N_ij sigma_j + s_i sigma_i] =
+    sigma_f,i - dkappa_i eps (E_ext + E_points).n_i is solved by LU, any net bound charge per
+    body removed (spread uniformly), then F_b = sum over b's 3-point charges of Q E_other and
+    M_b = sum (x - x_b) x Q E_other. Keep M small (M^2 doubles)."""
     p = sol.patches
     eps = EPS0 * medium
     r, n, area, body = p.position, p.normal, p.area, p.body
     count = int(body.max()) + 1
     semi_axes = np.atleast_2d(semi_axes)
+    matrices = [passive_matrix(q) for q in quaternions]
+    scale = semi_axes.min(axis=1)
     curvature = np.empty(r.shape[0])
+    gauss = np.empty((r.shape[0], 3, 3))
     for b in range(count):
-        pick = body == b
-        local = (r[pick] - centres[b]) @ passive_matrix(quaternions[b]).T
+        pick = np.flatnonzero(body == b)
+        local = (r[pick] - centres[b]) @ matrices[b].T
         curvature[pick] = ellipsoid_mean_curvature(local, semi_axes[b])
-    diff = r[:, None, :] - r[None, :, :]
-    dist = np.linalg.norm(diff, axis=2)
-    np.fill_diagonal(dist, np.inf)
-    kernel = np.einsum("ik,ijk->ij", n, diff) / (4 * np.pi * dist**3) * area[None, :]
+        corners = p.frame.corners[pick] * scale[b]
+        for q, w in enumerate(
+            ((2 / 3, 1 / 6, 1 / 6), (1 / 6, 2 / 3, 1 / 6), (1 / 6, 1 / 6, 2 / 3))
+        ):
+            flat = np.einsum("k,tkd->td", np.array(w), corners)
+            gauss[pick, q] = _onto_ellipsoid(flat, semi_axes[b]) @ matrices[b] + centres[b]
+    diff = r[:, None, None, :] - gauss[None]
+    dist = np.linalg.norm(diff, axis=3)
+    kernel = np.einsum("ik,ijqk->ij", n, diff / dist[..., None] ** 3) / (4 * np.pi) * area[None] / 3
+    size = np.sqrt(4 / np.sqrt(3) * area)
+    centre_distance = np.linalg.norm(r[:, None] - r[None], axis=2)
+    near = (centre_distance < 2 * size[None]) & ~np.eye(r.shape[0], dtype=bool)
+    assert not (near & (body[:, None] != body[None])).any(), "bodies too close for this reference"
+    for b in range(count):
+        pick = np.flatnonzero(body == b)
+        corners = p.frame.corners[pick] * scale[b]
+        piece_centre, piece_area = _pieces(corners, semi_axes[b], 4)
+        piece_area *= (area[pick] / piece_area.sum(axis=1))[:, None]
+        piece_centre = piece_centre @ matrices[b] + centres[b]
+        for i, j in zip(*np.nonzero(near[np.ix_(pick, pick)])):
+            d = r[pick[i]] - piece_centre[j]
+            e = (piece_area[j][:, None] * d / np.linalg.norm(d, axis=1)[:, None] ** 3).sum(axis=0)
+            kernel[pick[i], pick[j]] = n[pick[i]] @ e / (4 * np.pi)
     kernel[np.diag_indices_from(kernel)] = curvature * np.sqrt(area / np.pi) / 4
     kt = np.asarray(kt_bodies, float)[body]
     system = np.diag((kt + 1) / 2) + (1 - kt)[:, None] * kernel
@@ -197,14 +253,21 @@ def dense_reference(
     sigma = np.linalg.solve(system, rhs)
     leak = np.bincount(body, weights=(sigma - free) * area, minlength=count)
     sigma = sigma - (leak / surface)[body]
-    q = sigma * area
-    other = body[:, None] != body[None, :]
-    green = diff / (4 * np.pi * eps * dist[:, :, None] ** 3)
-    e_other = np.einsum("ijk,ij,j->ik", green, other, q) + field + e_points
-    f = q[:, None] * e_other
-    arm = r - np.asarray(centres)[body]
-    force = np.array([f[body == b].sum(axis=0) for b in range(count)])
-    torque = np.array([np.cross(arm[body == b], f[body == b]).sum(axis=0) for b in range(count)])
+    charge = np.repeat(sigma * area / 3, 3)
+    x = gauss.reshape(-1, 3)
+    owner = np.repeat(body, 3)
+    d = x[:, None] - x[None]
+    dist = np.linalg.norm(d, axis=2)
+    other = owner[:, None] != owner[None]
+    green = np.where(other[..., None], d / np.where(other, dist, 1.0)[..., None] ** 3, 0.0)
+    e_other = np.einsum("ijk,j->ik", green, charge) / (4 * np.pi * eps) + field
+    for xp, q in zip(point_position, point_charge):
+        d = x - xp
+        e_other += q * d / (4 * np.pi * eps * np.linalg.norm(d, axis=1)[:, None] ** 3)
+    f = charge[:, None] * e_other
+    arm = x - np.asarray(centres)[owner]
+    force = np.array([f[owner == b].sum(axis=0) for b in range(count)])
+    torque = np.array([np.cross(arm[owner == b], f[owner == b]).sum(axis=0) for b in range(count)])
     return sigma, force, torque
 
 

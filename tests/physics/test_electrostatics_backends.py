@@ -61,13 +61,12 @@ def all_backends():
     }
 
 
-def _pairwise(position, charge, body):
-    """Field (M, 3) and potential (M,) at each source from all sources of other bodies, in
+def _pairwise(targets, target_body, sources, charge, source_body):
+    """Field (T, 3) and potential (T,) at each target from all sources of other bodies, in
     kernel units q/(4 pi r), summed the obvious way."""
-    diff = position[:, None, :] - position[None, :, :]
+    diff = targets[:, None, :] - sources[None, :, :]
     dist = np.linalg.norm(diff, axis=2)
-    np.fill_diagonal(dist, np.inf)
-    weight = charge[None, :] * (body[:, None] != body[None, :])
+    weight = charge[None, :] * (target_body[:, None] != source_body[None, :])
     field = np.einsum("ijk,ij->ik", diff, weight / (4 * np.pi * dist**3))
     return field, (weight / (4 * np.pi * dist)).sum(axis=1)
 
@@ -75,36 +74,49 @@ def _pairwise(position, charge, body):
 @pytest.mark.parametrize("backend", ["direct", "fmm"])
 def test_backend_sums_match_pairwise_sums(backend):
     rng = np.random.default_rng(0)
-    position = rng.normal(size=(600, 3))
+    sources = rng.normal(size=(600, 3))
     charge = rng.normal(size=600)
-    body = np.repeat([0, 1, 2], [150, 200, 250])
+    source_body = np.repeat([0, 1, 2], [150, 200, 250])
     start = np.array([0, 150, 350, 600])
-    field, potential = _pairwise(position, charge, body)
+    targets = rng.normal(size=(300, 3))
+    target_body = rng.integers(0, 3, 300)
+    field, potential = _pairwise(targets, target_body, sources, charge, source_body)
     impl = DirectBackend() if backend == "direct" else FmmBackend(1e-10)
-    got_field, got_potential = impl.field_potential_others(position, charge, body, start)
+    got_field, got_potential = impl.field_potential_others(
+        targets, target_body, sources, charge, start
+    )
     field_error = np.abs(got_field - field).max() / np.abs(field).max()
     potential_error = np.abs(got_potential - potential).max() / np.abs(potential).max()
-    targets = rng.normal(size=(50, 3)) + 5.0
-    far = np.einsum(
-        "tjk,tj->tk",
-        targets[:, None] - position[None],
-        charge / (4 * np.pi * np.linalg.norm(targets[:, None] - position[None], axis=2) ** 3),
+    normal = rng.normal(size=(300, 3))
+    got_normal = impl.normal_field(targets, normal, target_body, sources, charge, start)
+    normal_error = (
+        np.abs(got_normal - np.einsum("ij,ij->i", normal, field)).max() / np.abs(field).max()
     )
-    target_error = np.abs(impl.field_at(targets, position, charge) - far).max() / np.abs(far).max()
+    far = rng.normal(size=(50, 3)) + 5.0
+    exact_far = np.einsum(
+        "tjk,tj->tk",
+        far[:, None] - sources[None],
+        charge / (4 * np.pi * np.linalg.norm(far[:, None] - sources[None], axis=2) ** 3),
+    )
+    target_error = (
+        np.abs(impl.field_at(far, sources, charge) - exact_far).max() / np.abs(exact_far).max()
+    )
     report(
         f"{backend} sums",
         [
-            f"field {field_error:.1e}, potential {potential_error:.1e}, "
-            f"field at targets {target_error:.1e}"
+            f"field {field_error:.1e}, potential {potential_error:.1e}, normal "
+            f"{normal_error:.1e}, field at targets {target_error:.1e}"
         ],
     )
-    assert field_error < 1e-8 and potential_error < 1e-8 and target_error < 1e-8
+    assert max(field_error, potential_error, normal_error, target_error) < 1e-8
 
 
 def test_direct_solution_matches_a_dense_solve():
     """Two charged dielectric ellipsoids and a point charge in a field, coarse mesh, no
     refinement: sigma, forces and torques of the direct backend equal a dense LU solve of the
-    same equations to about the GMRES tolerance. Measured: sigma 2e-7, F and M ~1e-7."""
+    same equations, written from scratch (electrostatics_helpers.dense_reference), to the
+    accuracy of its near integrals (256 pieces against edem's adaptive subdivision). Measured:
+    sigma 3.8e-5, force 2.6e-6, torque 1.1e-4 (of the largest)."""
     semi = np.array([[1.2, 1.0, 0.7], [1.0, 0.8, 0.6], [1e-4, 1e-4, 1e-4]]) * MM
     centres = np.array([[0.0, 0.0, 0.0], [2.9, 0.5, 0.2], [0.3, 2.2, -0.4]]) * MM
     quats = np.vstack([random_quaternions(2, 3), [0.0, 0.0, 0.0, 1.0]])
@@ -135,11 +147,11 @@ def test_direct_solution_matches_a_dense_solve():
         f"direct vs dense LU, {sol.patches.count} patches",
         ["sigma {:.1e}, force {:.1e}, torque {:.1e}".format(*errors)],
     )
-    assert max(errors) < 1e-6
+    assert max(errors) < 5e-4
     # the point charge feels what the dense solution's charges and the field exert on it
-    d = centres[2] - sol.patches.position
+    d = centres[2] - sol.patches.source
     e = (
-        (sigma * sol.patches.area)[:, None]
+        np.repeat(sigma * sol.patches.area / 3, 3)[:, None]
         * d
         / (4 * np.pi * EPS0 * KM * np.linalg.norm(d, axis=1)[:, None] ** 3)
     )

@@ -137,9 +137,14 @@ def test_force_on_a_charged_dielectric_sphere_is_exactly_qE(km):
 RESOLUTIONS = (300, 956, 2500)
 
 
-def test_sphere_in_field_error_falls_as_the_mesh_is_refined():
-    """Measured: density error 2.20e-3, 1.23e-3, 7.9e-4 and dipole error 1.71e-3, 1.03e-3,
-    6.6e-4 at 300, 956, 2500 patches (about first order in the patch size)."""
+def test_sphere_in_field_error_is_small_at_every_mesh_and_the_dipole_converges():
+    """Measured with the 3-point rule and the near integrals: density error 2.5e-4, 3.1e-4,
+    2.4e-4 and dipole error 2.3e-4, 2.1e-4, 1.6e-4 at 300, 956, 2500 patches (with one-point
+    sums: 2.2e-3, 1.2e-3, 7.9e-4 and 1.7e-3, 1.0e-3, 6.6e-4). The density error no longer
+    falls with the mesh: what is left is the curvature self-term's, which models a patch as
+    a disc (an equilateral triangle's own integral is 2% smaller). The exact triangle integral
+    would converge here (6.2e-4, 2.0e-4, 8.1e-5) but costs accuracy near contact, where the
+    disc model is the better one (docs/physics.md section 5.4)."""
     km, kp = 1.0, 2.5
     field = E0 * DIRECTION
     density, dipole, rows = [], [], []
@@ -156,6 +161,5 @@ def test_sphere_in_field_error_falls_as_the_mesh_is_refined():
         dipole.append(np.linalg.norm(d - exact) / np.linalg.norm(exact))
         rows.append(f"{p.count:5d} patches: density {density[-1]:.3e}, dipole {dipole[-1]:.3e}")
     report("sphere in a field, mesh refinement", rows)
-    for errors in (density, dipole):
-        assert errors[0] > errors[1] > errors[2]
-        assert errors[0] / errors[2] > 2.0  # 8.3x the patches: at least first order / 1.5
+    assert max(density) < 4e-4
+    assert dipole[0] > dipole[1] > dipole[2] and dipole[0] < 3e-4

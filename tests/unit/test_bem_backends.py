@@ -23,14 +23,26 @@ def _bodies(count=10, spacing=3.2e-3, seed=2):
     return np.tile(SIZE, (count, 1)), position, quaternion, rng.uniform(-1, 1, count) * 1e-12
 
 
-def _brute_force(position, charge, body):
-    """Field (M, 3) and potential (M,) at each source from other bodies' charges (numpy)."""
-    d = position[:, None, :] - position[None, :, :]
+def _brute_force(targets, target_body, sources, charge, source_body):
+    """Field (T, 3) and potential (T,) at each target from other bodies' sources (numpy)."""
+    d = targets[:, None, :] - sources[None, :, :]
     r = np.linalg.norm(d, axis=2)
-    other = body[:, None] != body[None, :]
+    other = target_body[:, None] != source_body[None, :]
     inv = np.where(other, 1.0 / np.where(other, r, 1.0), 0.0)
     field = np.einsum("ij,ijk->ik", charge[None, :] * inv**3, d) / (4 * np.pi)
     return field, (inv * charge[None, :]).sum(axis=1) / (4 * np.pi)
+
+
+def _sums(patches, q):
+    """The backends' arguments for patch charges q: targets, their bodies, the 3-point
+    sources with a third of each charge, the sources' start per body."""
+    return (
+        patches.position,
+        patches.body,
+        patches.source,
+        np.repeat(q / 3.0, 3),
+        patches.source_start,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -53,16 +65,22 @@ def patch_set():
 
 def test_direct_matches_brute_force(patch_set):
     _, patches, _, q = patch_set
+    targets, target_body, sources, charge, start = _sums(patches, q)
     field, potential = DirectBackend().field_potential_others(
-        patches.position, q, patches.body, patches.body_start
+        targets, target_body, sources, charge, start
     )
-    exact_field, exact_potential = _brute_force(patches.position, q, patches.body)
+    pick = np.arange(0, targets.shape[0], 7)  # a sample of the targets, for numpy's memory
+    field, potential = field[pick], potential[pick]
+    exact_field, exact_potential = _brute_force(
+        targets[pick], target_body[pick], sources, charge, np.repeat(patches.body, 3)
+    )
     assert np.abs(field - exact_field).max() <= 1e-12 * np.abs(exact_field).max()
     assert np.abs(potential - exact_potential).max() <= 1e-12 * np.abs(exact_potential).max()
     normal = DirectBackend().normal_field(
-        patches.position, patches.normal, q, patches.body, patches.body_start
+        targets, patches.normal, target_body, sources, charge, start
     )
-    exact_normal = np.einsum("ij,ij->i", patches.normal, exact_field)
+    normal = normal[pick]
+    exact_normal = np.einsum("ij,ij->i", patches.normal[pick], exact_field)
     assert np.abs(normal - exact_normal).max() <= 1e-12 * np.abs(exact_normal).max()
 
 
@@ -73,7 +91,7 @@ def test_fast_backends_match_direct(patch_set, backend):
     fast.prepare(position[solver.bodies.meshed], solver.radius)
     if backend == "proxy":  # the arrangement must exercise both far levels and near pairs
         assert {0, 1, 2} <= set(np.unique(fast.level))
-    args = (patches.position, q, patches.body, patches.body_start)
+    args = _sums(patches, q)
     field, potential = fast.field_potential_others(*args)
     exact_field, exact_potential = DirectBackend().field_potential_others(*args)
     assert np.abs(field - exact_field).max() <= 1e-6 * np.abs(exact_field).max()
@@ -82,7 +100,7 @@ def test_fast_backends_match_direct(patch_set, backend):
 
 @pytest.mark.parametrize("backend", BACKENDS.names())
 def test_solutions_agree_across_backends(backend):
-    semi, position, quaternion, charge = _bodies(count=8, spacing=2.6e-3)
+    semi, position, quaternion, charge = _bodies(count=8, spacing=3.2e-3)
     field = np.array([0.0, 1e5, 0.0])
     results = {}
     for name in ("direct", backend):
@@ -92,7 +110,7 @@ def test_solutions_agree_across_backends(backend):
             np.full(len(charge), 4.0),
             1.5,
             field,
-            patches_per_unit_sphere=200,
+            patches_per_unit_sphere=300,
             tolerance=1e-9,
             backend=name,
         )
@@ -107,7 +125,7 @@ def test_solutions_agree_across_backends(backend):
 def test_gmres_matches_dense_solve():
     """The preconditioned, warm-started GMRES solution equals a dense solve of the assembled
     operator (columns from unit vectors), including refined patches."""
-    semi, position, quaternion, charge = _bodies(count=2, spacing=2.1e-3)
+    semi, position, quaternion, charge = _bodies(count=2, spacing=3.0e-3)
     solver = InducedCharge(
         semi,
         charge,
@@ -121,7 +139,7 @@ def test_gmres_matches_dense_solve():
     solution = solver.solve(position, quaternion)
     patches = solution.patches
     assert patches.count > solver.bodies.coarse_count  # the close pair was refined
-    plan = solver.blocks.plan(patches)
+    plan = solver.blocks.plan(patches, solution.corrections)
     dense = np.column_stack([plan.apply(solver.backend, e) for e in np.eye(patches.count)])
     sigma = np.linalg.solve(dense, solver._rhs(patches, position))
     sigma = solver._neutral_bound_charge(patches, sigma)

@@ -10,7 +10,7 @@ MICRON = 1e-6
 
 def _solve(order):
     semi = np.array([[2, 1, 1], [1, 1, 1], [1.5, 1, 0.8]], float)[order] * MICRON
-    position = np.array([[0, 0, 0], [3.02, 0, 0], [-1.5, 2.3, 0]], float)[order] * MICRON
+    position = np.array([[0, 0, 0], [3.3, 0, 0], [-1.5, 2.4, 0]], float)[order] * MICRON
     quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
     solver = InducedCharge(
         semi,
@@ -18,7 +18,7 @@ def _solve(order):
         np.array([3.0, 5.0, 2.0])[order],
         1.0,
         np.array([1e5, 0, 0]),
-        patches_per_unit_sphere=200,
+        patches_per_unit_sphere=300,
         backend="direct",
     )
     solution = solver.solve(position, quaternion)
