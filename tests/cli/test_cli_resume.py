@@ -178,3 +178,28 @@ def test_resume_without_trajectory_is_bad_input_and_writes_nothing(refusals):
     outcome = refusals["no-trajectory"]
     assert_unchanged(outcome.before, snapshot(outcome.work))
     assert_bad_input(outcome.result, "trajectory.h5")
+
+
+def test_resume_of_a_checkpoint_written_before_new_case_keys(tmp_path):
+    """A checkpoint whose stored case lacks keys added since (as an older edem writes it:
+    here contact.normal_model and [output]) resumes: the stored case is read with today's
+    defaults before it is compared."""
+    import tomllib
+
+    import tomli_w
+
+    write(tmp_path / "case.toml", tumbling_case(steps=40, output_every=10, checkpoint_every=20))
+    (first,) = run_many(
+        [(tmp_path, ["run", "case.toml", "--out", "run", "--set", "time.steps=20"])]
+    )
+    assert_ok(first)
+    path = tmp_path / "run" / "checkpoint.h5"
+    with h5py.File(path, "r+") as file:
+        stored = tomllib.loads(str(file.attrs["case_toml"]))
+        del stored["contact"]["normal_model"], stored["output"]
+        file.attrs["case_toml"] = tomli_w.dumps(stored)
+    (resumed,) = run_many(
+        [(tmp_path, ["run", "case.toml", "--out", "run", "--resume", "--set", "time.steps=40"])]
+    )
+    assert_ok(resumed)
+    assert checkpoint_step(path) == 40

@@ -164,3 +164,17 @@ def test_writer_recipe_a_registered_writer_runs_on_its_cadence(tmp_path):
     assert "steps.txt" not in run_files()
     with pytest.raises(CaseError, match="steps"):
         validate_case(_with("output.writers", "steps"), "case.toml")
+
+
+def test_a_writer_registered_later_runs_before_the_checkpoint():
+    """The checkpoint is a sync point: it comes after every other writer of a run, also one
+    registered after it, so that what it refers to is on disk when it is."""
+    from edem_cli.io.writers import run_writers
+
+    WRITERS.register("late", WriterEntry(_StepsWriter, ("late.txt",), "test"))
+    try:
+        order = [name for name, _ in run_writers(["late", "thermo"])]
+        assert order[-1] == "checkpoint"
+        assert set(order) == {"trajectory", "thermo", "late", "checkpoint"}
+    finally:
+        WRITERS.unregister("late")
