@@ -5,7 +5,11 @@ closed triangulation (counter-clockwise seen from outside). A triangle is split 
 longest edge exceeds the size field h at its centre (the flat centroid of its corners projected
 onto the surface), with
 
-    h(x) = min(h_max, h0 + slope d(x)),   d(x) = min over the influences of d_k(x) >= 0.
+    h(x) = min(h_max, h0 + slope d(x), slope d_points(x)),
+
+d(x) = min over the influences of d_k(x) >= 0, d_points(x) the same over the points alone:
+near a point charge the induced density varies on the scale of the distance to it, so the
+size there has no floor (a body's gap region is wider, about sqrt(R d), and h0 serves it).
 
 Influences, all in this body's frame:
 
@@ -107,12 +111,17 @@ def influence_distance(x, quadric, centre, points):
 
 @njit(cache=True)
 def size_field(x, quadric, centre, points, h0, slope, h_max):
-    """h(x) = min(h_max, h0 + slope d(x)) (m) at x (3,) m; d from influence_distance
-    (h_max without influences). h0, h_max m; slope dimensionless."""
+    """h(x) = min(h_max, h0 + slope d(x), slope d_points(x)) (m) at x (3,) m; d from
+    influence_distance, d_points its part over the points alone (h_max without influences).
+    h0, h_max m; slope dimensionless."""
     d = influence_distance(x, quadric, centre, points)
     if d == np.inf:
         return h_max
-    return min(h_max, h0 + slope * d)
+    h = min(h_max, h0 + slope * d)
+    if points.shape[0]:
+        d_points = influence_distance(x, quadric[:0], centre[:0], points)
+        h = min(h, slope * d_points)
+    return h
 
 
 @njit(cache=True)

@@ -46,16 +46,19 @@ def neighbour_quadric(semi, rot):
 
 
 def numpy_size(x, quadric, centre, points, h0, slope, h_max):
-    """h(x) = min(h_max, h0 + slope d(x)) at x (n, 3), d written out again in numpy."""
+    """h(x) = min(h_max, h0 + slope d(x), slope d_points(x)) at x (n, 3), d written out
+    again in numpy."""
     d = np.full(len(x), np.inf)
     for q, t in zip(quadric, centre):
         y = x - t
         qy = y @ q  # Q symmetric
         value = np.einsum("ij,ij->i", y, qy) - 1.0
         d = np.minimum(d, np.maximum(0.0, value / (2.0 * np.linalg.norm(qy, axis=1))))
+    d_points = np.full(len(x), np.inf)
     for p in points:
-        d = np.minimum(d, np.maximum(0.0, np.linalg.norm(x - p[:3], axis=1) - p[3]))
-    return np.minimum(h_max, h0 + slope * d)
+        d_points = np.minimum(d_points, np.maximum(0.0, np.linalg.norm(x - p[:3], axis=1) - p[3]))
+    d = np.minimum(d, d_points)
+    return np.minimum(np.minimum(h_max, h0 + slope * d), slope * d_points)
 
 
 def edge_lengths(v, t):
@@ -187,8 +190,10 @@ def test_single_bisection_places_the_projected_midpoint_of_the_longest_edge(sphe
     lengths = edge_lengths(v0, t0)
     distinct = np.unique(lengths)
     h0 = 0.5 * (distinct[-1] + distinct[-2])  # only the longest edge exceeds it
-    everywhere = np.array([[0.0, 0.0, 0.0, 1.0]])  # d = 0 on the unit sphere
-    v, t, parent, capped = refine(v0, t0, SPHERE, None, None, everywhere, h0, 0.0, 1.0, NO_CAP)
+    # the unit sphere itself as the influence: d = 0 on it, so h = h0 everywhere
+    v, t, parent, capped = refine(
+        v0, t0, SPHERE, np.eye(3)[None], np.zeros((1, 3)), None, h0, 0.0, 1.0, NO_CAP
+    )
     assert not capped and len(v) == len(v0) + 1 and len(t) == len(t0) + 2
     hit, k = np.nonzero(lengths == distinct[-1])
     assert len(hit) == 2
