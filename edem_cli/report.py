@@ -64,8 +64,12 @@ def _electrostatics_line(case, state) -> str:
     backend = resolved_backend(config.backend, patches + point.size)
     return (
         f"{meshed.size} meshed bodies ({patches} patches before local refinement), "
-        f"{point.size} point charges; backend {backend}, solve every "
-        f"{config.update_every} steps"
+        f"{point.size} point charges; backend {backend}, "
+        + (
+            f"solve every {config.update_every} steps"
+            if config.update_every is not None
+            else f"adaptive re-solve (force tolerance {config.force_tolerance:g})"
+        )
     )
 
 

@@ -20,7 +20,7 @@ from edem_cli import __version__
 from edem_cli.config.load import case_to_toml, load_case
 from edem_cli.errors import CaseError, Interrupted, SimulationDiverged
 from edem_cli.io import run_folder
-from edem_cli.io.writers import RunContext, Writer, WriterEntry, run_writers
+from edem_cli.io.writers import RunContext, TrajectoryOutput, Writer, WriterEntry, run_writers
 
 
 @dataclass
@@ -66,12 +66,17 @@ SLICE_SECONDS = 0.2
 """Wall time of one call to Stepper.advance between checks of Ctrl-C and progress."""
 
 
-def _write_due(writers: list, stepper) -> None:
+def _write_due(writers: list, stepper, log: Callable[[str], None]) -> None:
     """Every writer due at the current step writes, in order; before a writer that syncs
-    (the checkpoint) the state is checked and the writers before it are flushed."""
+    (the checkpoint) the state is checked and the writers before it are flushed. At each
+    trajectory frame the log gets the electrostatics' counts since the last frame."""
     from edem_cli.stepper import assert_finite
 
     step = stepper.state.step
+    if any(isinstance(writer, TrajectoryOutput) and writer.due(step) for _, writer in writers):
+        report = stepper.electrostatics.frame_report()
+        if report is not None:
+            log(f"step {step}: {report}")
     for index, (entry, writer) in enumerate(writers):
         if writer.due(step):
             if entry.syncs:
@@ -216,7 +221,7 @@ def _run(
             named[name] = entry.open(context)
             writers.append((entry, named[name]))
         if not resume:
-            _write_due(writers, stepper)  # step 0: the first frame and checkpoint
+            _write_due(writers, stepper, log.write)  # step 0: the first frame and checkpoint
         pace = _Pace()
         with _StopFlag() as stop:
             while state.step < sim.steps:
@@ -231,7 +236,7 @@ def _run(
                 pace.start()
                 stepper.advance(steps)
                 pace.stop(steps)
-                _write_due(writers, stepper)
+                _write_due(writers, stepper, log.write)
                 if stop.raised:
                     assert_finite(state, sim)
                     for _, writer in writers:

@@ -98,8 +98,12 @@ class Electrostatics(Strict):
     tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
     backend: _registered(BACKENDS) = "auto"
     """A name of bem/registry.py's BACKENDS (Coulomb sums), or "auto"."""
-    update_every: Annotated[int, Field(ge=1)] = 1
-    """Solve every this many steps; forces, torques and energy are held in between."""
+    update_every: Annotated[int, Field(ge=1)] | None = None
+    """Solve every this many steps, holding forces, torques and energy in between; unset (the
+    default), the adaptive rule decides (bem/resolve.py)."""
+    force_tolerance: Annotated[float, Field(gt=0, lt=1)] = 0.005
+    """Adaptive re-solve: the largest change of any body's held electric force between
+    solves, relative to the largest electric force of the system (bem/resolve.py)."""
     local_refinement: bool = True
     """Refine the patches near other bodies and point charges, graded by the distance
     (accuracy at close range; bem/layout.py)."""

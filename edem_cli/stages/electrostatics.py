@@ -1,18 +1,22 @@
 """Electrostatics stage: forces and torques from free and induced surface charges (edem_cli.bem).
 
 The stage owns state.force_electric and state.torque_electric and returns the electrostatic
-energy (J). It solves at step 0 and then every `update_every` steps; in between the forces,
-torques and energy of the last solve are held. When `[contact] stiffness_scale` = chi < 1,
-every electrostatic force, torque and energy is multiplied by chi^(2/5) (draft eq. B6,
-docs/physics.md section 7), at all separations: that keeps the dimensionless electrostatic force
-of a contact unchanged, while far from contact the long-range force is weaker by the same
-factor than with the original charges (the approach from afar takes longer).
+energy (J). It solves at step 0 and then when the adaptive rule finds the bodies have moved
+enough to change a force by the force tolerance (bem/resolve.py), or every `update_every`
+steps when that is set; in between the forces, torques and energy of the last solve are held.
+It counts solves, GMRES iterations, patches and solve time for the run log (`frame_report`).
+When `[contact] stiffness_scale` = chi < 1, every electrostatic force, torque and energy is
+multiplied by chi^(2/5) (draft eq. B6, docs/physics.md section 7), at all separations: that
+keeps the dimensionless electrostatic force of a contact unchanged, while far from contact the
+long-range force is weaker by the same factor than with the original charges (the approach from
+afar takes longer).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from edem_cli.bem.resolve import ResolveRule
 from edem_cli.errors import SimulationDiverged
 from edem_cli.mesh.cache import mesh_cache_dir
 from edem_cli.simulation import Simulation
@@ -28,9 +32,11 @@ class ElectrostaticStage:
         self.scale = sim.electric_force_scale
         self.write_surface_charge = config.write_surface_charge
         self.solver = None
+        self.rule: ResolveRule | None = None
         self.energy = 0.0
         self.solved_step = -1
         self._zeroed = False
+        self.counts = FrameCounts()
         if config.enabled:
             from edem_cli.bem.induced_charge import InducedCharge
 
@@ -47,24 +53,34 @@ class ElectrostaticStage:
                 mesh_cache_dir(),
                 config.contact_gap,
             )
+        if self.solver is not None and self.update_every is None:
+            bodies = self.solver.bodies
+            self.rule = ResolveRule(
+                config.force_tolerance,
+                np.concatenate((bodies.meshed, bodies.point)),
+                state.semi_axes,
+                config.contact_gap,
+            )
         if held and self.solver is not None:
             self.solver.restore(held)
+            if self.rule is not None:
+                self.rule.restore(held)
             self.energy = float(held["energy"][0])
             self.solved_step = int(held["solved_step"][0])
 
     def apply(self, state: ParticleState, step: int) -> float:
         """Set electric forces (N) and torques (N m) for the current positions, those of step
-        `step`; return the energy. Solves when step is a multiple of update_every."""
+        `step`; return the energy. Solves when due (module docstring)."""
         if self.solver is None or not self.solver.active:
             if not self._zeroed:
                 state.force_electric[:] = 0.0
                 state.torque_electric[:] = 0.0
                 self._zeroed = True
             return 0.0
-        due = self.solved_step < 0 or step % self.update_every == 0
-        if not due or self.solved_step == step:
+        if self.solved_step == step or not self._due(state, step):
             return self.energy
         solution = self.solver.solve(state.position, state.quaternion)
+        self.counts.add(solution)
         if not solution.report.converged:
             raise SimulationDiverged(
                 f"the induced-charge solve did not converge at step {step} (relative "
@@ -73,11 +89,35 @@ class ElectrostaticStage:
                 "kept.",
                 detail="induced-charge solve did not converge",
             )
+        if self.rule is not None:
+            change = self.rule.solved(
+                state.position,
+                state.quaternion,
+                (state.force_electric, state.torque_electric),
+                (solution.force * self.scale, solution.torque * self.scale),
+            )
+            self.counts.note_change(change)
         np.multiply(solution.force, self.scale, out=state.force_electric)
         np.multiply(solution.torque, self.scale, out=state.torque_electric)
         self.energy = solution.energy * self.scale
         self.solved_step = step
         return self.energy
+
+    def _due(self, state: ParticleState, step: int) -> bool:
+        if self.solved_step < 0:
+            return True
+        if self.rule is None:
+            return step % self.update_every == 0
+        return self.rule.due(state.position, state.quaternion)
+
+    def frame_report(self) -> str | None:
+        """One line for the run log on the solves since the last report (None if there
+        were none), and restart the counts."""
+        if self.solver is None or not self.solver.active:
+            return None
+        line = self.counts.line(self.rule)
+        self.counts = FrameCounts()
+        return line
 
     def surface(self) -> dict[str, np.ndarray] | None:
         """The static surface datasets of the trajectory (io/trajectory.py), or None unless
@@ -117,6 +157,37 @@ class ElectrostaticStage:
             return {}
         return {
             **self.solver.warm_state(),
+            **(self.rule.arrays() if self.rule is not None else {}),
             "energy": np.array([self.energy]),
             "solved_step": np.array([self.solved_step]),
         }
+
+
+class FrameCounts:
+    """Solves, GMRES iterations, the largest patch count, solve time and the largest held-force
+    change (bem/resolve.py) since the last log line."""
+
+    def __init__(self):
+        self.solves = self.iterations = self.patches = 0
+        self.seconds = 0.0
+        self.change = np.nan
+
+    def add(self, solution) -> None:
+        self.solves += 1
+        self.iterations += solution.report.iterations
+        self.patches = max(self.patches, solution.patches.count)
+        self.seconds += solution.seconds
+
+    def note_change(self, change: float) -> None:
+        if np.isfinite(change):
+            self.change = change if np.isnan(self.change) else max(self.change, change)
+
+    def line(self, rule: ResolveRule | None) -> str:
+        text = (
+            f"electrostatics: {self.solves} solves, {self.iterations} GMRES iterations, "
+            f"{self.patches} patches, {self.seconds:.3g} s solving"
+        )
+        if rule is not None:
+            change = "-" if np.isnan(self.change) else f"{self.change:.2e}"
+            text += f", held-force change {change}, motion limit {rule.limit:.3g}"
+        return text
