@@ -21,6 +21,7 @@ from edem_cli.config.load import case_to_toml, load_case
 from edem_cli.errors import CaseError, Interrupted, SimulationDiverged
 from edem_cli.io import run_folder
 from edem_cli.io.writers import RunContext, TrajectoryOutput, Writer, WriterEntry, run_writers
+from edem_cli.stop import StopRequest, StopRequested
 
 
 @dataclass
@@ -102,11 +103,16 @@ class _Pace:
 
 
 class _StopFlag:
-    """SIGINT/SIGTERM set a flag that the loop checks between steps."""
+    """SIGINT/SIGTERM raise the stop request (stop.py) that the loop checks between slices
+    and the induced-charge solve within its work."""
 
-    def __init__(self):
-        self.raised = False
+    def __init__(self, request: StopRequest):
+        self.request = request
         self.previous = {}
+
+    @property
+    def raised(self) -> bool:
+        return self.request.raised
 
     def __enter__(self):
         for sig in (signal.SIGINT, signal.SIGTERM):
@@ -114,7 +120,7 @@ class _StopFlag:
         return self
 
     def _handle(self, signum, frame):
-        self.raised = True
+        self.request.raised = True
 
     def __exit__(self, *exc):
         for sig, handler in self.previous.items():
@@ -186,11 +192,15 @@ def _run(
         contacts = held = None
         if overwrite:
             run_folder.clear(folder)
-    stepper = Stepper(state, sim, contacts, held)
+    request = StopRequest()
+    stepper = Stepper(state, sim, contacts, held, request.check)
     if not resume:
         try:
-            stepper.evaluate_forces()
+            with _StopFlag(request):
+                stepper.evaluate_forces()
             assert_finite(state, sim)
+        except StopRequested:
+            raise Interrupted("interrupted at step 0, before anything was written") from None
         except SimulationDiverged as exc:
             raise CaseError(
                 f"the initial state cannot be simulated: {exc.detail} at step 0. "
@@ -223,7 +233,7 @@ def _run(
         if not resume:
             _write_due(writers, stepper, log.write)  # step 0: the first frame and checkpoint
         pace = _Pace()
-        with _StopFlag() as stop:
+        with _StopFlag(request) as stop:
             while state.step < sim.steps:
                 # Up to the next step at which a writer is due, in slices of about
                 # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
@@ -233,10 +243,15 @@ def _run(
                         f"a writer is due again at step {boundary} (now {state.step})"
                     )
                 steps = min(boundary - state.step, pace.steps)
+                snapshot = stepper.snapshot() if stepper.can_stop_mid_step else None
                 pace.start()
-                stepper.advance(steps)
-                pace.stop(steps)
-                _write_due(writers, stepper, log.write)
+                try:
+                    stepper.advance(steps)
+                except StopRequested:
+                    stepper.rewind(snapshot)  # to the slice's start: a completed step
+                else:
+                    pace.stop(steps)
+                    _write_due(writers, stepper, log.write)
                 if stop.raised:
                     assert_finite(state, sim)
                     for _, writer in writers:

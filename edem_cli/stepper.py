@@ -31,6 +31,7 @@ from edem_cli.stages.detect import ContactList, detect
 from edem_cli.stages.electrostatics import ElectrostaticStage
 from edem_cli.stages.integrate import ParticlePass
 from edem_cli.state import ParticleState
+from edem_cli.stop import never
 
 
 def assert_finite(state: ParticleState, sim: Simulation, step: int | None = None) -> None:
@@ -59,6 +60,7 @@ class Stepper:
         sim: Simulation,
         contacts: ContactList | None = None,
         electrostatics: dict[str, np.ndarray] | None = None,
+        check=never,
     ):
         self.state = state
         self.sim = sim
@@ -66,7 +68,7 @@ class Stepper:
             contacts if contacts is not None else ContactList.empty(state, sim.wall_point.shape[0])
         )
         self.contact = ContactStage(state, sim)
-        self.electrostatics = ElectrostaticStage(state, sim, electrostatics)
+        self.electrostatics = ElectrostaticStage(state, sim, electrostatics, check)
         self.particles = ParticlePass(state, sim, self.contact)
         self.elastic_energy = 0.0
         self.electrostatic_energy = 0.0
@@ -125,6 +127,38 @@ class Stepper:
     def stage_arrays(self) -> dict[str, dict[str, np.ndarray]]:
         """The arrays a checkpoint must keep to continue bit for bit, per stage."""
         return {"contacts": self.contacts.arrays(), "electrostatics": self.electrostatics.arrays()}
+
+    @property
+    def can_stop_mid_step(self) -> bool:
+        """Whether a step may stop part way (stop.py: only the induced-charge solve can)."""
+        solver = self.electrostatics.solver
+        return solver is not None and solver.active
+
+    def snapshot(self) -> dict:
+        """Copies of what a checkpoint holds, at the current (completed) step."""
+        return {
+            "step": self.state.step,
+            "state": {k: v.copy() for k, v in self.state.arrays().items()},
+            "stages": {
+                stage: {k: np.array(v, copy=True) for k, v in arrays.items()}
+                for stage, arrays in self.stage_arrays().items()
+            },
+            "energies": (self.elastic_energy, self.electrostatic_energy, self.pair_energy),
+        }
+
+    def rewind(self, snapshot: dict) -> None:
+        """Go back to a snapshot after a step stopped part way (stop.py), for the checkpoint:
+        the state, the contact list and the electrostatics are those of the snapshot's step,
+        bit for bit. The particle pass keeps the partial step's totals, so the stepper is
+        not advanced again; the runner writes the checkpoint and ends."""
+        state = self.state
+        for name, array in snapshot["state"].items():
+            np.copyto(getattr(state, name), array)
+        state.step = snapshot["step"]
+        self.contacts = ContactList.from_arrays(snapshot["stages"]["contacts"], state)
+        if snapshot["stages"]["electrostatics"]:
+            self.electrostatics.restore(snapshot["stages"]["electrostatics"])
+        self.elastic_energy, self.electrostatic_energy, self.pair_energy = snapshot["energies"]
 
     def energies(self) -> dict[str, float]:
         """Energies (J) of the current state, as written to frames/energy/<name>."""

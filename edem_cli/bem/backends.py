@@ -14,6 +14,17 @@ from __future__ import annotations
 import numpy as np
 
 from edem_cli.kernels import coulomb
+from edem_cli.stop import never
+
+CHUNK = 4096
+"""Targets per call of a large sum: between calls the solve looks at the stop request."""
+
+
+def chunks(count: int, check=never):
+    """Slices of CHUNK targets covering range(count), calling check() before each."""
+    for lo in range(0, count, CHUNK):
+        check()
+        yield slice(lo, min(count, lo + CHUNK))
 
 
 def columns(points: np.ndarray):
@@ -26,60 +37,51 @@ def no_own_patch(count: int) -> np.ndarray:
     return np.full(count, -1, dtype=np.int64)
 
 
-def own_body_field_potential(targets, target_body, own_patch, sources, charge, start):
+def own_body_field_potential(targets, target_body, own_patch, sources, charge, start, check=never):
     """Field (T, 3) and potential (T,) at each target from its own body's sources, less those
     of its own patch own_patch[i] (>= 0) or none (-1)."""
     field, potential = np.empty((targets.shape[0], 3)), np.empty(targets.shape[0])
-    coulomb.field_and_potential(
-        *columns(targets),
-        target_body,
-        *columns(sources),
-        np.ascontiguousarray(charge),
-        start,
-        True,
-        own_patch,
-        field,
-        potential,
-    )
+    source_columns, charge = columns(sources), np.ascontiguousarray(charge)
+    for part in chunks(targets.shape[0], check):
+        coulomb.field_and_potential(
+            *columns(targets[part]), target_body[part], *source_columns, charge, start, True,
+            own_patch[part], field[part], potential[part],
+        )  # fmt: skip
     return field, potential
 
 
 class DirectBackend:
     """Exact pairwise sums, parallel over targets (deterministic for any thread count)."""
 
+    check = staticmethod(never)
+    """The stop request's check (stop.py), called between chunks of targets."""
+
     def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
         """(T,) n_i . sum over other bodies' sources q_j (t_i - s_j)/(4 pi |t_i - s_j|^3)."""
         count = targets.shape[0]
         out = np.empty(count)
-        coulomb.normal_field(
-            *columns(targets),
-            *columns(normal),
-            target_body,
-            *columns(sources),
-            np.ascontiguousarray(charge),
-            start,
-            False,
-            no_own_patch(count),
-            np.arange(count),
-            out,
-        )
+        target_columns, normal_columns = columns(targets), columns(normal)
+        source_columns, charge = columns(sources), np.ascontiguousarray(charge)
+        own = no_own_patch(count)
+        rows = np.arange(count)
+        for part in chunks(count, self.check):
+            coulomb.normal_field(
+                *target_columns, *normal_columns, target_body, *source_columns, charge, start,
+                False, own, rows[part], out[part],
+            )  # fmt: skip
         return out
 
     def field_potential_others(self, targets, target_body, sources, charge, start):
         """Field (T, 3) and potential (T,) at each target from all other bodies' sources."""
         count = targets.shape[0]
         field, potential = np.empty((count, 3)), np.empty(count)
-        coulomb.field_and_potential(
-            *columns(targets),
-            target_body,
-            *columns(sources),
-            np.ascontiguousarray(charge),
-            start,
-            False,
-            no_own_patch(count),
-            field,
-            potential,
-        )
+        source_columns, charge = columns(sources), np.ascontiguousarray(charge)
+        own = no_own_patch(count)
+        for part in chunks(count, self.check):
+            coulomb.field_and_potential(
+                *columns(targets[part]), target_body[part], *source_columns, charge, start,
+                False, own[part], field[part], potential[part],
+            )  # fmt: skip
         return field, potential
 
     def field_at(self, targets, sources, charge) -> np.ndarray:
@@ -94,8 +96,13 @@ class DirectBackend:
         )
         return field
 
-    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
-        """Bodies' centres and bounding radii before a solve (used by the proxy backend)."""
+    clustered = False
+    """Whether the backend sums refined bodies two-level (bem/clusters.py); the direct sums
+    are exact."""
+
+    def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
+        """Bodies' centres and bounding radii, and the patch clusters, before a solve (used by
+        the proxy backend)."""
 
 
 class FmmBackend(DirectBackend):

@@ -27,6 +27,7 @@ import numpy as np
 from edem_cli.bem.backends import own_body_field_potential
 from edem_cli.bem.layout import Patches
 from edem_cli.bem.near import PairCorrections
+from edem_cli.stop import never
 
 
 def _per_body(values: np.ndarray, body: np.ndarray, count: int) -> np.ndarray:
@@ -46,6 +47,7 @@ def electrostatic_forces(
     backend,
     eps: float,
     external_field: np.ndarray,
+    check=never,
 ):
     """Forces (B, 3) N and torques (B, 3) N m on the meshed bodies, forces (K, 3) on the point
     charges, and the energy U (J). body_position (B, 3) m are the meshed bodies' centres (the
@@ -99,6 +101,7 @@ def electrostatic_forces(
             patches.source,
             bound,
             patches.source_start,
+            check,
         )[1]
     own_disk = np.repeat((sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0, 3)
     energy = (

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from edem_cli.bem.clusters import build_clusters
 from edem_cli.bem.contact_gap import separated_positions
 from edem_cli.bem.forces import electrostatic_forces
 from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
@@ -21,6 +22,7 @@ from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
 from edem_cli.config.models import Electrostatics
 from edem_cli.constants import VACUUM_PERMITTIVITY
 from edem_cli.kernels.quaternion import rotation_matrices
+from edem_cli.stop import never
 
 CONTACT_GAP = Electrostatics().contact_gap
 """The case file's default [electrostatics] contact_gap (bem/contact_gap.py)."""
@@ -56,7 +58,11 @@ class InducedCharge:
         refine: bool = True,
         cache_dir=None,
         contact_gap: float = CONTACT_GAP,
+        check=never,
     ):
+        self.check = check
+        """The stop request's check (stop.py): a solve stops within a fraction of a second
+        of a raised flag, with StopRequested."""
         self.bodies: Bodies = classify_bodies(
             semi_axes, charge, permittivity, medium_permittivity, patches_per_unit_sphere, cache_dir
         )
@@ -72,6 +78,7 @@ class InducedCharge:
         self.backend = make_backend(
             backend, self.bodies.coarse_count + self.bodies.point.size, tolerance
         )
+        self.backend.check = check
         self.blocks = ShapeBlocks(self.bodies)
         self.layout_memo: dict = {}
         self.bound_density = np.zeros(self.bodies.coarse_count)
@@ -132,19 +139,30 @@ class InducedCharge:
             bodies, position, quaternion, self.charge, self.refine, self.layout_memo
         )
         meshed = bodies.meshed
-        self.backend.prepare(position[meshed], self.radius)
         rotation = rotation_matrices(quaternion[meshed])
+        clusters = (
+            build_clusters(bodies, patches, position[meshed], rotation, self.layout_memo)
+            if self.backend.clustered and bodies.meshed.size
+            else None
+        )
+        self.backend.prepare(position[meshed], self.radius, clusters)
         shapes = np.array([m.semi_axes for m in bodies.meshes]).reshape(-1, 3)[bodies.shape]
         frames = Frames(rotation, position[meshed], bodies.scale, 1.0 / shapes**2)
-        corrections = operator_corrections(patches, frames)
+        self.check()
+        corrections = operator_corrections(patches, frames, self.check)
         rhs = self._rhs(patches, position)
         if patches.pattern == self.warm_pattern.tobytes():
             guess = patches.free_density + self.warm_bound  # same patches as last time
         else:
             guess = patches.free_density + self.bound_density[patches.parent]
-        plan = self.blocks.plan(patches, corrections)
+        plan = self.blocks.plan(patches, corrections, clusters, self.check)
         sigma, report = gmres(
-            lambda s: plan.apply(self.backend, s), plan.precondition, rhs, guess, self.tolerance
+            lambda s: plan.apply(self.backend, s),
+            plan.precondition,
+            rhs,
+            guess,
+            self.tolerance,
+            check=self.check,
         )
         self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
@@ -152,13 +170,14 @@ class InducedCharge:
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches,
             sigma,
-            pair_corrections(patches, frames, position[bodies.point]),
+            pair_corrections(patches, frames, position[bodies.point], self.check),
             position[meshed],
             position[bodies.point],
             self.charge[bodies.point],
             self.backend,
             self.eps,
             self.external_field,
+            self.check,
         )
         force, torque = np.zeros((self.count, 3)), np.zeros((self.count, 3))
         force[meshed], torque[meshed] = body_force, body_torque

@@ -33,6 +33,7 @@ from edem_cli.bem.backends import columns
 from edem_cli.bem.layout import Patches, near_pairs
 from edem_cli.kernels.coulomb import three_point_values
 from edem_cli.kernels.near_field import patch_integrals
+from edem_cli.stop import never
 
 NEAR_FACTOR = 2.0
 """Pairs closer than this many patch sizes (of the source patch) are integrated accurately."""
@@ -49,7 +50,13 @@ class Frames:
     inverse_square_semi: np.ndarray
 
 
-def _differences(patches: Patches, frames: Frames, targets: np.ndarray, pairs: np.ndarray):
+PAIR_CHUNK = 20_000
+"""Near integrals per call: between calls the solve looks at the stop request."""
+
+
+def _differences(
+    patches: Patches, frames: Frames, targets: np.ndarray, pairs: np.ndarray, check=never
+):
     """Per pair (target t, patch j): accurate minus 3-point field (K, 3) and potential (K,)
     at targets[t] of patch j's unit density (kernel units)."""
     t, j = pairs[:, 0], pairs[:, 1]
@@ -59,12 +66,15 @@ def _differences(patches: Patches, frames: Frames, targets: np.ndarray, pairs: n
         / frames.scale[c][:, None]
     )
     exact = np.empty((pairs.shape[0], 5))
-    patch_integrals(
-        np.ascontiguousarray(local),
-        np.ascontiguousarray(patches.frame.corners[j]),
-        np.ascontiguousarray(frames.inverse_square_semi[c]),
-        exact,
-    )
+    for lo in range(0, pairs.shape[0], PAIR_CHUNK):
+        check()
+        part = slice(lo, lo + PAIR_CHUNK)
+        patch_integrals(
+            np.ascontiguousarray(local[part]),
+            np.ascontiguousarray(patches.frame.corners[j[part]]),
+            np.ascontiguousarray(frames.inverse_square_semi[c[part]]),
+            exact[part],
+        )
     fit = patches.frame.area[j] / exact[:, 4]  # the pieces' area to the patch's own
     field = np.einsum("kji,kj->ki", frames.rotation[c], exact[:, :3]) * fit[:, None]
     potential = exact[:, 3] * fit * frames.scale[c]
@@ -93,13 +103,13 @@ class OperatorCorrections:
         return np.bincount(self.target, weights=self.normal * sigma[self.source], minlength=count)
 
 
-def operator_corrections(patches: Patches, frames: Frames) -> OperatorCorrections:
-    """The operator's near corrections (module docstring)."""
+def operator_corrections(patches: Patches, frames: Frames, check=never) -> OperatorCorrections:
+    """The operator's near corrections (module docstring); check: stop.py."""
     pairs = near_pairs(patches.position, patches.position, NEAR_FACTOR * patches.size)
     i, j = pairs[:, 0], pairs[:, 1]
     keep = (i != j) & ((patches.body[i] != patches.body[j]) | patches.refined[patches.body[j]])
     pairs = pairs[keep]
-    field, _ = _differences(patches, frames, patches.position, pairs)
+    field, _ = _differences(patches, frames, patches.position, pairs, check)
     normal = np.einsum("ki,ki->k", patches.normal[pairs[:, 0]], field)
     return OperatorCorrections(pairs[:, 0], pairs[:, 1], normal)
 
@@ -133,9 +143,9 @@ class PairCorrections:
 
 
 def pair_corrections(
-    patches: Patches, frames: Frames, point_position: np.ndarray
+    patches: Patches, frames: Frames, point_position: np.ndarray, check=never
 ) -> PairCorrections:
-    """The force and energy corrections of one patch set (module docstring)."""
+    """The force and energy corrections of one patch set (module docstring); check: stop.py."""
     m = patches.count
     radius = NEAR_FACTOR * patches.size
     # unordered pairs of patches of different bodies closer than either one's near radius
@@ -149,16 +159,18 @@ def pair_corrections(
     backward_pairs = np.column_stack(
         (3 * np.repeat(j, 3) + np.tile(gauss, j.size), np.repeat(i, 3))
     )
-    forward_field, forward_potential = _differences(patches, frames, patches.source, forward_pairs)
+    forward_field, forward_potential = _differences(
+        patches, frames, patches.source, forward_pairs, check
+    )
     backward_field, backward_potential = _differences(
-        patches, frames, patches.source, backward_pairs
+        patches, frames, patches.source, backward_pairs, check
     )
     forward = (forward_field.reshape(-1, 3, 3).sum(axis=1)) * (patches.area[i] / 3.0)[:, None]
     backward = (backward_field.reshape(-1, 3, 3).sum(axis=1)) * (patches.area[j] / 3.0)[:, None]
     midpoint = 0.5 * (patches.position[i] + patches.position[j])
     # point charges near patches
     point_pairs = near_pairs(point_position, patches.position, radius)
-    point_field, point_potential = _differences(patches, frames, point_position, point_pairs)
+    point_field, point_potential = _differences(patches, frames, point_position, point_pairs, check)
     target = np.concatenate((forward_pairs[:, 0], backward_pairs[:, 0], 3 * m + point_pairs[:, 0]))
     source = np.concatenate((forward_pairs[:, 1], backward_pairs[:, 1], point_pairs[:, 1]))
     potential = np.concatenate((forward_potential, backward_potential, point_potential))

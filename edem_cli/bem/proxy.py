@@ -21,7 +21,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from edem_cli.bem.backends import DirectBackend, columns
+from edem_cli.bem.backends import DirectBackend, columns, no_own_patch
 from edem_cli.kernels import coulomb, proxy
 
 UP_EQUIV, UP_CHECK = 1.05, 2.4
@@ -58,9 +58,15 @@ class ProxyBackend(DirectBackend):
         self.down = _fit(self.unit, DOWN_CHECK, DOWN_EQUIV)
         self.prepare(np.zeros((0, 3)), np.zeros(0))
 
-    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
+    clustered = True
+    """Near bodies are summed two-level (bem/clusters.py), and so are refined bodies' own
+    patches (bem/solve.py)."""
+
+    def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
         """Set the meshed bodies' centres (B, 3) m and bounding radii (B,) m for the next sums,
-        and sort body pairs into near and far."""
+        and sort body pairs into near and far; `clusters` (bem/clusters.py) for the near
+        sums (None: direct)."""
+        self.clusters = clusters
         self.centre, self.radius = np.ascontiguousarray(centre), np.ascontiguousarray(radius)
         n = radius.size
         self.level = np.full((n, n), 2, dtype=np.int8)  # 2 coarse, 1 fine, 0 near or self
@@ -118,17 +124,23 @@ class ProxyBackend(DirectBackend):
         """Targets: the patches of the B meshed bodies; sources: their 3-point sources."""
         out = np.empty(targets.shape[0])
         charge = np.ascontiguousarray(charge)
-        proxy.near_normal_field(
-            *columns(targets),
-            *columns(normal),
-            target_body,
-            *columns(sources),
-            charge,
-            start,
-            self.near_start,
-            self.near_body,
-            out,
-        )
+        if self.clusters is not None:
+            self.clusters.normal_field(
+                targets, normal, target_body, no_own_patch(targets.shape[0]),
+                sources, charge, self.near_start, self.near_body, out, self.check,
+            )  # fmt: skip
+        else:
+            proxy.near_normal_field(
+                *columns(targets),
+                *columns(normal),
+                target_body,
+                *columns(sources),
+                charge,
+                start,
+                self.near_start,
+                self.near_body,
+                out,
+            )
         proxy.local_normal_field(
             *columns(targets),
             *columns(normal),
@@ -154,17 +166,23 @@ class ProxyBackend(DirectBackend):
         )
         field, potential = np.zeros((targets.shape[0], 3)), np.zeros(targets.shape[0])
         near_field, near_potential = np.empty((m, 3)), np.empty(m)
-        proxy.near_field_potential(
-            *columns(patches),
-            target_body[:m],
-            *columns(patch_sources),
-            charge[:s],
-            start[: n + 1],
-            self.near_start,
-            self.near_body,
-            near_field,
-            near_potential,
-        )
+        if self.clusters is not None:
+            self.clusters.field_potential(
+                patches, target_body[:m], patch_sources, charge[:s],
+                self.near_start, self.near_body, near_field, near_potential, self.check,
+            )  # fmt: skip
+        else:
+            proxy.near_field_potential(
+                *columns(patches),
+                target_body[:m],
+                *columns(patch_sources),
+                charge[:s],
+                start[: n + 1],
+                self.near_start,
+                self.near_body,
+                near_field,
+                near_potential,
+            )
         proxy.local_field_potential(
             *columns(patches),
             target_body[:m],

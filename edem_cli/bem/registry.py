@@ -5,7 +5,8 @@ Backend protocol below; bem/solve.py and bem/forces.py call it). Built in:
 
     direct   exact pairwise sums (numba), O(M^2)
     fmm      fmm3dpy's Laplace FMM, run 100 times tighter than the solver tolerance, O(M)
-    proxy    direct sums between near bodies, equivalent charges between far ones
+    proxy    two-level sums over near bodies and over refined bodies' own patches (coarse
+             patches lumped, bem/clusters.py), equivalent charges between far bodies
 
 and "auto", which takes `direct` up to AUTO_DIRECT_MAX charges and `proxy` above. Entries
 build their backend on demand, so this module imports nothing heavy. To add one, register a
@@ -24,28 +25,30 @@ import numpy as np
 from edem_cli.registry import Registry
 
 AUTO = "auto"
-AUTO_DIRECT_MAX = 10_000
-"""backend = "auto" sums directly up to this many charges and with `proxy` above."""
+AUTO_DIRECT_MAX = 1_000
+"""backend = "auto" sums directly up to this many charges (one coarse body and a few point
+charges) and with `proxy` above."""
 
 
 class Backend(Protocol):
-    """Coulomb sums in kernel units (field q (r - r_j)/(4 pi |r - r_j|^3), potential
-    q/(4 pi |r - r_j|); the caller divides by eps0 kappa_m). Sources are stored body by body:
-    body (M,) the body of each source, start (B + 1,) where each body's sources begin."""
+    """Coulomb sums in kernel units (field q (r - s)/(4 pi |r - s|^3), potential
+    q/(4 pi |r - s|); the caller divides by eps0 kappa_m). Targets (T, 3) name their body in
+    target_body (T,); sources (S, 3) with charges (S,) are stored body by body, start (B + 1,)
+    where each body's begin (bem/backends.py). Every sum leaves out the target's own body."""
 
-    sums_own_body: bool
-    """Whether normal_field includes the target's own body (then the caller adds only the
-    self-terms) or leaves it out (then the caller adds the body's own block)."""
+    clustered: bool
+    """Whether the backend takes the patch clusters (bem/clusters.py) for its near sums; the
+    solve then sums refined bodies' own patches two-level too."""
 
-    def prepare(self, centre: np.ndarray, radius: np.ndarray) -> None:
-        """Bodies' centres (B, 3) m and bounding radii (B,) m before a solve."""
+    def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
+        """Bodies' centres (B, 3) m, bounding radii (B,) m and patch clusters (or None)
+        before a solve."""
 
-    def normal_field(self, position, normal, charge, body, start) -> np.ndarray:
-        """(M,) n_i . field at each source from the other bodies' charges (and from its own
-        body's, if sums_own_body)."""
+    def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
+        """(T,) n_i . field at each target from the other bodies' sources."""
 
-    def field_potential_others(self, position, charge, body, start):
-        """Field (M, 3) and potential (M,) at each source from all other bodies' charges."""
+    def field_potential_others(self, targets, target_body, sources, charge, start):
+        """Field (T, 3) and potential (T,) at each target from the other bodies' sources."""
 
     def field_at(self, targets, sources, charge) -> np.ndarray:
         """Field (T, 3) at targets (T, 3) from charges at a separate set of sources."""

@@ -34,6 +34,7 @@ from edem_cli.bem.layout import Bodies, Patches, near_pairs
 from edem_cli.bem.near import NEAR_FACTOR, OperatorCorrections
 from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix_transposed
 from edem_cli.kernels.near_field import gauss_points, patch_integrals
+from edem_cli.stop import never
 
 RESTART = 60
 BLAS_FROM = 4
@@ -98,8 +99,8 @@ class ShapeBlocks:
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
             self.groups.append((members, block, lu_factor(system, overwrite_a=True)))
 
-    def plan(self, patches: Patches, corrections: OperatorCorrections) -> SolvePlan:
-        return SolvePlan(self, patches, corrections)
+    def plan(self, patches: Patches, corrections: OperatorCorrections, clusters=None, check=never):
+        return SolvePlan(self, patches, corrections, clusters, check)
 
 
 class SolvePlan:
@@ -107,9 +108,20 @@ class SolvePlan:
     mesh use the fixed blocks (batched matrix products); refined bodies are summed directly,
     with their near corrections."""
 
-    def __init__(self, blocks: ShapeBlocks, patches: Patches, corrections: OperatorCorrections):
+    def __init__(
+        self,
+        blocks: ShapeBlocks,
+        patches: Patches,
+        corrections: OperatorCorrections,
+        clusters=None,
+        check=never,
+    ):
+        self.check = check
+        """The stop request's check (stop.py)."""
         self.patches = patches
         self.corrections = corrections
+        self.clusters = clusters
+        """bem/clusters.py: refined bodies' own patches summed two-level (None: directly)."""
         start = patches.body_start
         plain = ~patches.refined
         self.groups = []
@@ -126,6 +138,12 @@ class SolvePlan:
                 )
             )
         self.refined_rows = np.flatnonzero(patches.refined[patches.body])
+        refined = np.flatnonzero(patches.refined)
+        self.own_list_start = np.zeros(patches.body_start.size, dtype=np.int64)
+        self.own_list_start[refined + 1] = 1
+        self.own_list_start = np.cumsum(self.own_list_start)
+        self.own_list = refined.astype(np.int64)
+        """Per body, the bodies of its own two-level sum: itself when refined."""
         self.coarse_count = blocks.bodies.coarse_count
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
         weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
@@ -142,7 +160,14 @@ class SolvePlan:
         for rows, _, plain, size, block, _ in self.groups:
             rows = rows[plain]
             out[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
-        if self.refined_rows.size:
+        if self.refined_rows.size and self.clusters is not None:
+            rows = self.refined_rows
+            part = np.empty(rows.size)
+            self.clusters.normal_field(
+                p.position[rows], p.normal[rows], p.body[rows], rows, p.source,
+                self.source_charge(sigma), self.own_list_start, self.own_list, part, self.check,
+            )  # fmt: skip
+        elif self.refined_rows.size:
             part = np.empty(self.refined_rows.size)
             normal_field(
                 *columns(p.position),
@@ -156,9 +181,9 @@ class SolvePlan:
                 self.refined_rows,
                 part,
             )
-            out[self.refined_rows] = (
-                part + p.self_term[self.refined_rows] * sigma[self.refined_rows]
-            )
+        if self.refined_rows.size:
+            rows = self.refined_rows
+            out[rows] = part + p.self_term[rows] * sigma[rows]
         return out
 
     def apply(self, backend, sigma: np.ndarray) -> np.ndarray:
@@ -191,10 +216,12 @@ def gmres(
     tolerance: float,
     restart: int = RESTART,
     max_iterations: int = MAX_ITERATIONS,
+    check=never,
 ):
     """Right-preconditioned restarted GMRES (Saad & Schultz 1986) with modified Gram-Schmidt
     and Givens rotations. A cycle ends on the Givens residual estimate; a restart recomputes
-    the true residual. Returns (x, SolveReport)."""
+    the true residual. check() (stop.py) runs before every iteration. Returns (x,
+    SolveReport)."""
     norm_b = np.linalg.norm(rhs)
     x = guess.copy()
     if norm_b == 0.0:
@@ -213,6 +240,7 @@ def gmres(
         zs = []
         k = 0
         for k in range(m):
+            check()
             z = preconditioner(basis[k])
             zs.append(z)
             w = operator(z)

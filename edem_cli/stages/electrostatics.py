@@ -21,11 +21,16 @@ from edem_cli.errors import SimulationDiverged
 from edem_cli.mesh.cache import mesh_cache_dir
 from edem_cli.simulation import Simulation
 from edem_cli.state import ParticleState
+from edem_cli.stop import never
 
 
 class ElectrostaticStage:
     def __init__(
-        self, state: ParticleState, sim: Simulation, held: dict[str, np.ndarray] | None = None
+        self,
+        state: ParticleState,
+        sim: Simulation,
+        held: dict[str, np.ndarray] | None = None,
+        check=never,
     ):
         config = sim.case.electrostatics
         self.update_every = config.update_every
@@ -52,6 +57,7 @@ class ElectrostaticStage:
                 config.local_refinement,
                 mesh_cache_dir(),
                 config.contact_gap,
+                check,
             )
         if self.solver is not None and self.update_every is None:
             bodies = self.solver.bodies
@@ -62,11 +68,15 @@ class ElectrostaticStage:
                 config.contact_gap,
             )
         if held and self.solver is not None:
-            self.solver.restore(held)
-            if self.rule is not None:
-                self.rule.restore(held)
-            self.energy = float(held["energy"][0])
-            self.solved_step = int(held["solved_step"][0])
+            self.restore(held)
+
+    def restore(self, held: dict[str, np.ndarray]) -> None:
+        """Take back the state of `arrays()` (a checkpoint's, or a rewind's)."""
+        self.solver.restore(held)
+        if self.rule is not None:
+            self.rule.restore(held)
+        self.energy = float(held["energy"][0])
+        self.solved_step = int(held["solved_step"][0])
 
     def apply(self, state: ParticleState, step: int) -> float:
         """Set electric forces (N) and torques (N m) for the current positions, those of step

@@ -23,7 +23,7 @@ from electrostatics_helpers import (
 )
 
 from edem_cli.bem.backends import DirectBackend, FmmBackend
-from edem_cli.bem.registry import BACKENDS
+from edem_cli.bem.registry import BACKENDS, make_backend
 
 KM = 1.5
 FIELD = np.array([1.0e5, -2.0e5, 5.0e4])
@@ -161,8 +161,11 @@ def test_direct_solution_matches_a_dense_solve():
 
 @pytest.mark.parametrize("backend", BACKENDS.names())
 def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
-    """Every registered backend (bem/registry.py) gives the direct backend's solution."""
+    """Every registered backend (bem/registry.py) gives the direct backend's solution: to
+    1e-5 for exact sums, to 1e-4 for two-level ones (bem/clusters.py: the lumped coarse
+    patches have quadrupole-order errors, measured 5e-5 in force here)."""
     direct, other = all_backends["direct"], all_backends[backend]
+    bound = 1e-4 if make_backend(backend, 1, 1e-6).clustered else 1e-5
     assert direct.report.converged and other.report.converged
     assert direct.patches.count == other.patches.count
     errors = {
@@ -176,4 +179,4 @@ def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
         [f"{k}: {v:.2e}" for k, v in errors.items()],
     )
     for name, error in errors.items():
-        assert error < 1e-5, f"{name} differs by {error:.2e}"
+        assert error < bound, f"{name} differs by {error:.2e}"

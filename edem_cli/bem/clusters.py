@@ -1,0 +1,181 @@
+"""Coarse patches as clusters of their children: the two-level sums over refined bodies.
+
+Local refinement (bem/layout.py) splits a coarse patch P into up to hundreds of children near
+a contact, and a direct sum over them costs in proportion. Seen from afar, the children of P
+act like three charges at P's own 3-point points p_1..3 (kernels/near_field.py) that carry the
+same total charge Q and the same dipole in the plane of the three points:
+
+    sum_k w_k = Q = sum_s q_s,    sum_k w_k (p_k - c) . e_a = sum_s q_s (x_s - c) . e_a,
+
+a = 1, 2, c the centroid of the p_k and e_1, e_2 an orthonormal basis of their plane; x_s, q_s
+the children's 3-point sources. The error of the lumped field is of quadrupole order,
+(rho/r)^2 relative, rho the largest distance of a child source from c. A target farther than
+
+    reach_P = OPEN rho_P + NEAR_FACTOR h_P      (h_P the largest child size)
+
+from c uses the lumps; a closer one sums the children, so every pair that bem/near.py
+corrects sees the children's own sources. A coarse patch that is not split is its own only
+child: its lumps are its sources, with their charges, and it is never opened.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from edem_cli.bem.backends import chunks, columns
+from edem_cli.bem.layout import Bodies, Patches
+from edem_cli.bem.near import NEAR_FACTOR
+from edem_cli.kernels import clusters as kernels
+from edem_cli.kernels.near_field import gauss_points
+from edem_cli.stop import never
+
+OPEN = 3.0
+"""Opening radius in units of a cluster's radius rho (module docstring)."""
+
+
+@dataclass(frozen=True)
+class Clusters:
+    """centre (C, 3) m, reach2 (C,) m^2 (-1: never opened), lump (3 C, 3) m; child_start
+    (C + 1,), child (M,): the patches of each coarse patch; coarse_start (B + 1,); and what
+    fits the lumped charges: parent3 (3 M,) the coarse patch of each source, offset (3 M, 2) m
+    its in-plane offsets (x_s - c) . e_a, fit (C, 3, 3), single (C,) unsplit coarse patches
+    and their patch, single_patch (C,)."""
+
+    centre: np.ndarray
+    reach2: np.ndarray
+    lump: np.ndarray
+    child_start: np.ndarray
+    child: np.ndarray
+    coarse_start: np.ndarray
+    parent3: np.ndarray
+    offset: np.ndarray
+    fit: np.ndarray
+    single: np.ndarray
+    single_patch: np.ndarray
+
+    def lump_charges(self, source_charge: np.ndarray) -> np.ndarray:
+        """(3 C,) the lumped charges of every coarse patch for the 3-point source charges
+        (3 M,) (module docstring)."""
+        count = self.centre.shape[0]
+        moments = np.column_stack(
+            (
+                np.bincount(self.parent3, weights=source_charge, minlength=count),
+                np.bincount(
+                    self.parent3, weights=source_charge * self.offset[:, 0], minlength=count
+                ),
+                np.bincount(
+                    self.parent3, weights=source_charge * self.offset[:, 1], minlength=count
+                ),
+            )
+        )
+        lumped = np.einsum("cij,cj->ci", self.fit, moments)
+        own = self.single_patch[self.single]
+        lumped[self.single] = source_charge.reshape(-1, 3)[own]
+        return lumped.ravel()
+
+    def _geometry(self, sources, charge):
+        return (
+            *columns(sources), np.ascontiguousarray(charge), *columns(self.lump),
+            self.lump_charges(charge), *columns(self.centre), self.reach2, self.coarse_start,
+            self.child_start, self.child,
+        )  # fmt: skip
+
+    def normal_field(
+        self, targets, normal, target_body, target_patch, sources, charge, list_start, body_list,
+        out, check=never,
+    ) -> None:  # fmt: skip
+        """out (T,) = n . field at the targets of the bodies in each target body's list
+        (list_start (B + 1,), body_list), leaving out patch target_patch[i] (or -1); in
+        chunks of targets, calling check() before each."""
+        geometry = self._geometry(sources, charge)
+        for part in chunks(targets.shape[0], check):
+            kernels.cluster_normal_field(
+                *columns(targets[part]), *columns(normal[part]), target_body[part],
+                target_patch[part], *geometry, list_start, body_list, out[part],
+            )  # fmt: skip
+
+    def field_potential(
+        self, targets, target_body, sources, charge, list_start, body_list, field, potential,
+        check=never,
+    ) -> None:  # fmt: skip
+        """field (T, 3) and potential (T,) at the targets of the bodies in their lists."""
+        geometry = self._geometry(sources, charge)
+        for part in chunks(targets.shape[0], check):
+            kernels.cluster_field_potential(
+                *columns(targets[part]), target_body[part], *geometry, list_start, body_list,
+                field[part], potential[part],
+            )  # fmt: skip
+
+
+def coarse_points(bodies: Bodies, memo: dict) -> list[np.ndarray]:
+    """Per shape, the 3-point points (P, 3, 3) of its coarse mesh in the normalised frame."""
+    out = []
+    for k, mesh in enumerate(bodies.meshes):
+        key = ("coarse_points", k)
+        if key not in memo:
+            corners = np.ascontiguousarray(mesh.vertices[mesh.triangles])
+            memo[key] = gauss_points(corners, 1.0 / mesh.semi_axes**2)
+        out.append(memo[key])
+    return out
+
+
+def build_clusters(
+    bodies: Bodies, patches: Patches, centre: np.ndarray, rotation: np.ndarray, memo: dict
+) -> Clusters:
+    """The clusters of a patch set; centre (B, 3) m and rotation (B, 3, 3) of the meshed
+    bodies (passive, inertial to particle), as for the patches."""
+    count = bodies.coarse_count
+    shape_points = coarse_points(bodies, memo)
+    body = bodies.coarse_body()
+    unit = np.concatenate([shape_points[bodies.shape[b]] for b in range(bodies.meshed.size)])
+    unit = unit.reshape(count, 3, 3)
+    rot_t = np.transpose(rotation, (0, 2, 1))
+    lump = centre[body][:, None, :] + bodies.scale[body][:, None, None] * np.einsum(
+        "cij,ckj->cki", rot_t[body], unit
+    )
+    middle = lump.mean(axis=1)
+    e1 = lump[:, 1] - lump[:, 0]
+    e1 /= np.linalg.norm(e1, axis=1)[:, None]
+    e2 = lump[:, 2] - lump[:, 0]
+    e2 -= np.einsum("ci,ci->c", e2, e1)[:, None] * e1
+    e2 /= np.linalg.norm(e2, axis=1)[:, None]
+    rel = lump - middle[:, None, :]
+    system = np.stack(
+        (np.ones((count, 3)), np.einsum("cki,ci->ck", rel, e1), np.einsum("cki,ci->ck", rel, e2)),
+        axis=1,
+    )
+    fit = np.linalg.inv(system)
+    parent3 = np.repeat(patches.parent, 3)
+    offset_vec = patches.source - middle[parent3]
+    offset = np.column_stack(
+        (
+            np.einsum("si,si->s", offset_vec, e1[parent3]),
+            np.einsum("si,si->s", offset_vec, e2[parent3]),
+        )
+    )
+    children = np.bincount(patches.parent, minlength=count)
+    order = np.argsort(patches.parent, kind="stable")
+    child_start = np.concatenate(([0], np.cumsum(children)))
+    rho = np.zeros(count)
+    np.maximum.at(rho, parent3, np.linalg.norm(offset_vec, axis=1))
+    largest = np.zeros(count)
+    np.maximum.at(largest, patches.parent, patches.size)
+    reach = OPEN * rho + NEAR_FACTOR * largest
+    single = children == 1
+    single_patch = order[child_start[:-1]]
+    lump[single] = patches.source.reshape(-1, 3, 3)[single_patch[single]]  # its own sources
+    return Clusters(
+        centre=middle,
+        reach2=np.where(single, -1.0, reach**2),
+        lump=lump.reshape(-1, 3),
+        child_start=child_start.astype(np.int64),
+        child=order.astype(np.int64),
+        coarse_start=bodies.coarse_start.astype(np.int64),
+        parent3=parent3,
+        offset=offset,
+        fit=fit,
+        single=single,
+        single_patch=single_patch,
+    )
