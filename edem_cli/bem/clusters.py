@@ -84,12 +84,13 @@ class Clusters:
 
     def normal_field(
         self, targets, normal, target_body, target_patch, sources, charge, list_start, body_list,
-        out, check=never,
+        out, check=never, proxies=None,
     ) -> None:  # fmt: skip
         """out (T,) = n . field at the targets of the bodies in each target body's list
         (list_start (B + 1,), body_list), leaving out patch target_patch[i] (or -1); in
-        chunks of targets, calling check() before each."""
-        geometry = self._geometry(sources, charge)
+        chunks of targets, calling check() before each. proxies (bem/proxy.py): a listed
+        body seen from beyond its check sphere acts through its upward charges."""
+        geometry = self._geometry(sources, charge) + (proxies or no_proxies())
         for part in chunks(targets.shape[0], check):
             kernels.cluster_normal_field(
                 *columns(targets[part]), *columns(normal[part]), target_body[part],
@@ -98,15 +99,22 @@ class Clusters:
 
     def field_potential(
         self, targets, target_body, sources, charge, list_start, body_list, field, potential,
-        check=never,
+        check=never, proxies=None,
     ) -> None:  # fmt: skip
-        """field (T, 3) and potential (T,) at the targets of the bodies in their lists."""
-        geometry = self._geometry(sources, charge)
+        """field (T, 3) and potential (T,) at the targets of the bodies in their lists (and
+        proxies as for normal_field)."""
+        geometry = self._geometry(sources, charge) + (proxies or no_proxies())
         for part in chunks(targets.shape[0], check):
             kernels.cluster_field_potential(
                 *columns(targets[part]), target_body[part], *geometry, list_start, body_list,
                 field[part], potential[part],
             )  # fmt: skip
+
+
+def no_proxies() -> tuple:
+    """The proxies argument of the kernels when no body is seen through upward charges."""
+    none = np.zeros(1)
+    return (none, none, none, -np.ones(1), none, none, none, none, 0)
 
 
 def coarse_points(bodies: Bodies, memo: dict) -> list[np.ndarray]:

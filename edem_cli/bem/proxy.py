@@ -30,6 +30,10 @@ PROXY_POINTS = 300
 COARSE_POINTS, COARSE_CHECK, COARSE_FROM = 100, 3.0, 6.0
 """Bodies at least COARSE_FROM times the larger bounding radius apart use a coarser upward
 representation (COARSE_POINTS charges fitted on the sphere COARSE_CHECK R)."""
+NEAR_PROXY_FROM = UP_CHECK
+"""In the two-level sums between near bodies, a target at least this many bounding radii
+from a body's centre sees it through its upward charges: outside their check sphere the
+fit's error is at most that on the sphere (the maximum principle for the exterior)."""
 
 
 def sphere_points(count: int) -> np.ndarray:
@@ -91,8 +95,17 @@ class ProxyBackend(DirectBackend):
         self.near_start = np.searchsorted(rows, np.arange(n + 1))
         self.near_body = cols.astype(np.int64)
 
-    def _downward(self, sources, charge, start) -> np.ndarray:
-        """(B, K) downward equivalent charges from the far bodies' source charges."""
+    def _downward(self, equivalents: list) -> np.ndarray:
+        """(B, K) downward equivalent charges from the far bodies' upward ones (_upward)."""
+        check = np.empty((self.radius.size, self.unit.shape[0]))
+        proxy.far_check_potential(
+            self.centre, self.radius, self.unit, DOWN_CHECK, self.level, *equivalents, check
+        )
+        return (check @ self.down) * self.radius[:, None]
+
+    def _upward(self, sources, charge, start) -> list:
+        """Each body's upward equivalent charges, fine and coarse: [x, y, z] (B K,) and q
+        (B, K) for each set in turn."""
         n = self.radius.size
         equivalents = []
         for unit, fit, check_ratio in (
@@ -114,20 +127,18 @@ class ProxyBackend(DirectBackend):
                 self.centre[:, None, :] + UP_EQUIV * self.radius[:, None, None] * unit[None, :, :]
             ).reshape(-1, 3)
             equivalents += [*columns(where), (check @ fit) * self.radius[:, None]]
-        check = np.empty((n, self.unit.shape[0]))
-        proxy.far_check_potential(
-            self.centre, self.radius, self.unit, DOWN_CHECK, self.level, *equivalents, check
-        )
-        return (check @ self.down) * self.radius[:, None]
+        return equivalents
 
     def normal_field(self, targets, normal, target_body, sources, charge, start) -> np.ndarray:
         """Targets: the patches of the B meshed bodies; sources: their 3-point sources."""
         out = np.empty(targets.shape[0])
         charge = np.ascontiguousarray(charge)
+        upward = self._upward(sources, charge, start)
         if self.clusters is not None:
             self.clusters.normal_field(
                 targets, normal, target_body, no_own_patch(targets.shape[0]),
                 sources, charge, self.near_start, self.near_body, out, self.check,
+                self._body_proxies(upward),
             )  # fmt: skip
         else:
             proxy.near_normal_field(
@@ -147,12 +158,20 @@ class ProxyBackend(DirectBackend):
             target_body,
             self.centre,
             self.radius,
-            self._downward(sources, charge, start),
+            self._downward(upward),
             self.unit,
             DOWN_EQUIV,
             out,
         )
         return out
+
+    def _body_proxies(self, upward: list) -> tuple:
+        """What the two-level sums need to see a near body through its fine upward charges
+        from targets beyond NEAR_PROXY_FROM R: centres (B, 3), (NEAR_PROXY_FROM R)^2 (B,),
+        the charges' x, y, z, q (B K,) and K."""
+        reach2 = (NEAR_PROXY_FROM * self.radius) ** 2
+        charge = np.ascontiguousarray(upward[3].ravel())
+        return (*columns(self.centre), reach2, *upward[:3], charge, self.unit.shape[0])
 
     def field_potential_others(self, targets, target_body, sources, charge, start):
         """Targets: the M patches of the B meshed bodies, then point charges; sources: the
@@ -166,10 +185,12 @@ class ProxyBackend(DirectBackend):
         )
         field, potential = np.zeros((targets.shape[0], 3)), np.zeros(targets.shape[0])
         near_field, near_potential = np.empty((m, 3)), np.empty(m)
+        upward = self._upward(patch_sources, charge[:s], start[: n + 1])
         if self.clusters is not None:
             self.clusters.field_potential(
                 patches, target_body[:m], patch_sources, charge[:s],
                 self.near_start, self.near_body, near_field, near_potential, self.check,
+                self._body_proxies(upward),
             )  # fmt: skip
         else:
             proxy.near_field_potential(
@@ -188,7 +209,7 @@ class ProxyBackend(DirectBackend):
             target_body[:m],
             self.centre,
             self.radius,
-            self._downward(patch_sources, charge[:s], start[: n + 1]),
+            self._downward(upward),
             self.unit,
             DOWN_EQUIV,
             near_field,

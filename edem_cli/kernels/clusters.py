@@ -1,11 +1,12 @@
 """Two-level sums over refined bodies: a coarse patch's children, or its lumped charges.
 
-A refined body's sources are grouped by coarse patch (bem/clusters.py). A target farther than
-reach_P from the centre of coarse patch P sees P's children through three lumped charges
-(same total charge and in-plane dipole); a closer target sums the children's 3-point sources
-one by one. Kernel units as kernels/coulomb.py: field q (r - s)/(4 pi |r - s|^3), potential
-q/(4 pi |r - s|). Parallel over targets, each target's sum in a fixed order: the same bits
-for any thread count.
+A refined body's sources are grouped by coarse patch (bem/clusters.py). A body seen from
+beyond its proxy check sphere (bem/proxy.py) acts through its upward equivalent charges;
+otherwise, a target farther than reach_P from the centre of coarse patch P sees P's
+children through three lumped charges (same total charge and in-plane dipole); a closer
+target sums the children's 3-point sources one by one. Kernel units as kernels/coulomb.py:
+field q (r - s)/(4 pi |r - s|^3), potential q/(4 pi |r - s|). Parallel over targets, each
+target's sum in a fixed order: the same bits for any thread count.
 """
 
 from __future__ import annotations
@@ -27,7 +28,8 @@ def _normal_term(charge, dx, dy, dz, ax, ay, az):
 def cluster_normal_field(
     tx, ty, tz, nx, ny, nz, target_body, target_patch,
     sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-    coarse_start, child_start, child, list_start, body_list, out,
+    coarse_start, child_start, child, bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
+    list_start, body_list, out,
 ):  # fmt: skip
     """out[i] = n_i . field at target i of the bodies body_list[list_start[b]:list_start[b+1]]
     (b = target_body[i]), two-level (module docstring); the target's own patch
@@ -40,6 +42,14 @@ def cluster_normal_field(
         total = 0.0
         for t in range(list_start[b], list_start[b + 1]):
             c = body_list[t]
+            if k_up > 0:
+                dx, dy, dz = xi - bx[c], yi - by[c], zi - bz[c]
+                if dx * dx + dy * dy + dz * dz > proxy_reach2[c]:
+                    for q in range(c * k_up, (c + 1) * k_up):
+                        total += _normal_term(
+                            up_charge[q], xi - ux[q], yi - uy[q], zi - uz[q], ax, ay, az
+                        )
+                    continue
             for p in range(coarse_start[c], coarse_start[c + 1]):
                 dx, dy, dz = xi - cx[p], yi - cy[p], zi - cz[p]
                 if dx * dx + dy * dy + dz * dz > reach2[p]:
@@ -65,7 +75,8 @@ def cluster_normal_field(
 def cluster_field_potential(
     tx, ty, tz, target_body,
     sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-    coarse_start, child_start, child, list_start, body_list, field, potential,
+    coarse_start, child_start, child, bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
+    list_start, body_list, field, potential,
 ):  # fmt: skip
     """field (T, 3) and potential (T,) at each target from the bodies of its list, two-level
     (module docstring; no own patch is left out: the lists hold other bodies only)."""
@@ -75,6 +86,15 @@ def cluster_field_potential(
         ex = ey = ez = phi = 0.0
         for t in range(list_start[b], list_start[b + 1]):
             c = body_list[t]
+            if k_up > 0:
+                dx, dy, dz = xi - bx[c], yi - by[c], zi - bz[c]
+                if dx * dx + dy * dy + dz * dz > proxy_reach2[c]:
+                    for q in range(c * k_up, (c + 1) * k_up):
+                        fx, fy, fz, f = field_terms(
+                            up_charge[q], xi - ux[q], yi - uy[q], zi - uz[q]
+                        )
+                        ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
+                    continue
             for p in range(coarse_start[c], coarse_start[c + 1]):
                 dx, dy, dz = xi - cx[p], yi - cy[p], zi - cz[p]
                 if dx * dx + dy * dy + dz * dz > reach2[p]:

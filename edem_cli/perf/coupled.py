@@ -10,11 +10,11 @@ For each body count N:
   2. from the settled pile, two coupled runs with charges uniform in +-5 pC, a field of 1e5 V/m
      and gravity, dt = "auto" and every [electrostatics] setting at its default: "rest" (as
      settled) and "agitated" (every body given a random velocity of 0.05 m/s);
-  3. for each: the time of the first solve, steps per second of the whole run (first solve
-     included), solves and GMRES iterations (from the run log), and the error of the held
-     electric force at `frames` frames against a reference re-solved at the frame's positions
-     with a finer mesh (REFERENCE_PATCHES per unit sphere) and tolerance 1e-8, relative to the
-     largest electric force of the frame.
+  3. for each: the time of the first solve, steps per second of the whole run (set-up and
+     first solve included), solves and GMRES iterations (from the run log), and the error
+     of the held electric force at `frames` frames against a reference re-solved at the
+     frame's positions with a finer mesh (REFERENCE_PATCHES per unit sphere) and tolerance
+     1e-8, relative to the largest electric force of the frame.
 Runs go to a temporary folder (or --keep DIR). The machine is shared: compare figures of one
 invocation.
 """
@@ -59,20 +59,25 @@ def _walls(half: float) -> str:
     )
 
 
+MARGIN = 1e-5
+"""Between the walls and the region the bodies start in (m)."""
+
+
 def _half_width(count: int) -> float:
-    """Half the box width (m): about three layers of bodies."""
-    return 0.5e-3 * max(2.6, np.sqrt(0.8 * count))
+    """Half the box width (m): a pile of a few layers."""
+    return max(2.5e-3, 1.6e-3 * (count / 8) ** (1 / 3))
 
 
 def pour_case(count: int) -> str:
     half = _half_width(count)
-    height = 3.0 * (2 * 1.3e-3) ** 3 * count / (2 * half) ** 2 + 3e-3
+    width = 2.0 * (half - MARGIN)
+    height = 1e-2 * count / (width * 1e3) ** 2 + 3e-3  # 10 mm^3 of region per body
     return f"""
 name = "pour_{count}"
 [field]
 gravity = [0.0, 0.0, -9.81]
 [time]
-duration = 0.06
+duration = 0.12
 output_every = 100000
 checkpoint_every = 1000000
 [contact]
@@ -82,8 +87,8 @@ friction = 0.5
 [[population]]
 count = {count}
 material = "glass"
-region = {{ min = [{-half + 6e-4}, {-half + 6e-4}, 6e-4], max = [{half - 6e-4}, {half - 6e-4},
-           {height}] }}
+region = {{ min = [{-half + MARGIN}, {-half + MARGIN}, {MARGIN}], max = [{half - MARGIN},
+           {half - MARGIN}, {height}] }}
 radius = {{ distribution = "uniform", min = 4e-4, max = 6e-4 }}
 aspect_ratio = {{ distribution = "uniform", min = 1.0, max = 3.0 }}
 orientation = "random"
@@ -99,10 +104,10 @@ def coupled_case(settled: dict, count: int, steps: int, frames: int, agitated: b
         direction = rng.standard_normal((count, 3))
         velocity = SPEED * direction / np.linalg.norm(direction, axis=1)[:, None]
     particles = "".join(
-        f'\n[[particle]]\nmaterial = "glass"\nsemi_axes = {list(settled["semi_axes"][i])}\n'
-        f"position = {list(settled['position'][i])}\n"
-        f"orientation = {list(settled['quaternion'][i])}\n"
-        f"velocity = {list(velocity[i])}\ncharge = {charge[i]!r}\n"
+        f'\n[[particle]]\nmaterial = "glass"\nsemi_axes = {settled["semi_axes"][i].tolist()}\n'
+        f"position = {settled['position'][i].tolist()}\n"
+        f"orientation = {settled['quaternion'][i].tolist()}\n"
+        f"velocity = {velocity[i].tolist()}\ncharge = {float(charge[i])!r}\n"
         for i in range(count)
     )
     return f"""
@@ -170,11 +175,13 @@ def benchmark(count: int, steps: int, frames: int, root: Path, reference: bool) 
         label = "agitated" if agitated else "rest"
         case = work / f"{label}.toml"
         case.write_text(coupled_case(settled, count, steps, frames, agitated), encoding="utf-8")
-        summary = run(case, work / label, overwrite=True)
+        started = time.perf_counter()
+        run(case, work / label, overwrite=True)
+        wall = time.perf_counter() - started
         first, solves, iterations = _log_figures(work / label)
         text = (
             f"    {label:8}: first solve {first:7.1f} s; {steps} steps in "
-            f"{summary.wall_seconds:7.1f} s = {steps / summary.wall_seconds:6.2f} steps/s; "
+            f"{wall:7.1f} s = {steps / wall:6.2f} steps/s; "
             f"{solves} solves, {iterations} GMRES iterations"
         )
         if reference:

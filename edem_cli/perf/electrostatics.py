@@ -3,6 +3,7 @@
     python -m edem_cli.perf.electrostatics                  # cases 1, 2 and 3
     python -m edem_cli.perf.electrostatics --cases 1 --repeats 9
     python -m edem_cli.perf.electrostatics --cases 2 --backends proxy,fmm
+    python -m edem_cli.perf.electrostatics --cases 4 --repeats 3
 
 Cases (relative permittivity 2.5 in vacuum, 956 patches per sphere, tolerance 1e-6):
   1. one sphere (R = 1 mm, 956 patches) with a point charge at d/R = 0.5 and 2 from its
@@ -12,7 +13,12 @@ Cases (relative permittivity 2.5 in vacuum, 956 patches per sphere, tolerance 1e
      a field of 1e5 V/m: a cold solve (zero initial guess) and warm solves after every body
      moved by 1e-3 of its size;
   3. the same arrangement at 32, 63, 94 and 126 bodies (M = 51k to 201k) at the same number
-     density: warm time against M.
+     density: warm time against M;
+  4. (--cases 4) 64 dielectric spheres (R = 0.5 mm, kappa_p = 5, charges uniform in +-5 pC,
+     no field), each placed at a surface gap of 0.1 to 1 R from another, none touching, at
+     the default settings: cold and warm solve times, and the largest force error against a
+     reference at 2500 patches per sphere and tolerance 1e-8 (relative to the largest
+     force). The case that LAMMPS's fix polarize/bem/gmres was timed on.
 Each figure is the median of `repeats` solves; the machine is shared, so compare figures from
 one invocation. Peak memory is the process's maximum resident set size.
 """
@@ -128,6 +134,51 @@ def case_scaling(backend: str, repeats: int) -> None:
         previous = (patches, t)
 
 
+def spheres_with_gaps(count: int, radius: float, seed: int = 9) -> np.ndarray:
+    """Centres (count, 3) m of spheres placed one by one, each at a surface gap of 0.1 to 1
+    radius from a random earlier one and at least 0.1 radius from all."""
+    rng = np.random.default_rng(seed)
+    centre = np.zeros((1, 3))
+    while centre.shape[0] < count:
+        direction = rng.standard_normal(3)
+        gap = rng.uniform(0.1, 1.0) * radius
+        trial = centre[rng.integers(centre.shape[0])] + (2 * radius + gap) * direction / (
+            np.linalg.norm(direction)
+        )
+        if np.min(np.linalg.norm(centre - trial, axis=1)) >= 2.1 * radius:
+            centre = np.vstack((centre, trial))
+    return centre
+
+
+def case_lammps(repeats: int) -> None:
+    """Case 4 of the module docstring."""
+    count, radius = 64, 5e-4
+    rng = np.random.default_rng(10)
+    centre = spheres_with_gaps(count, radius)
+    charge = rng.uniform(-5e-12, 5e-12, count)
+    quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (count, 1))
+    semi = np.full((count, 3), radius)
+    results = {}
+    for label, patches, tolerance in (("default", 956, 1e-6), ("reference", 2500, 1e-8)):
+        solver = InducedCharge(
+            semi, charge, np.full(count, 5.0), 1.0, np.zeros(3), patches, tolerance
+        )
+        cold = solver.solve(centre, quaternion)
+        results[label] = cold
+        if label == "default":
+            t, it, _ = _median_solves(solver, centre, quaternion, repeats, 1e-4 * radius, rng)
+            print(
+                f"  4. 64 spheres, gaps 0.1-1 R: {cold.patches.count} patches, cold "
+                f"{cold.seconds:.2f} s ({cold.report.iterations} iterations), warm {t:.2f} s "
+                f"({it:g} iterations, median of {repeats}); peak memory {_peak_gb():.2f} GB"
+            )
+    force, reference = results["default"].force, results["reference"].force
+    error = (
+        np.linalg.norm(force - reference, axis=1).max() / np.linalg.norm(reference, axis=1).max()
+    )
+    print(f"     force error against {results['reference'].patches.count} patches: {error:.2%}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--cases", default="1,2,3")
@@ -145,6 +196,8 @@ def main() -> None:
         case_hundred(args.backends.split(","), args.repeats)
     if "3" in cases:
         case_scaling("proxy", args.repeats)
+    if "4" in cases:
+        case_lammps(args.repeats)
 
 
 if __name__ == "__main__":
