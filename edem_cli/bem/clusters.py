@@ -99,15 +99,17 @@ class Clusters:
 
     def field_potential(
         self, targets, target_body, sources, charge, list_start, body_list, field, potential,
-        check=never, proxies=None,
+        check=never, proxies=None, target_patch=None,
     ) -> None:  # fmt: skip
         """field (T, 3) and potential (T,) at the targets of the bodies in their lists (and
-        proxies as for normal_field)."""
+        proxies as for normal_field), leaving out patch target_patch[i] (default none)."""
         geometry = self._geometry(sources, charge) + (proxies or no_proxies())
+        if target_patch is None:
+            target_patch = np.full(targets.shape[0], -1, dtype=np.int64)
         for part in chunks(targets.shape[0], check):
             kernels.cluster_field_potential(
-                *columns(targets[part]), target_body[part], *geometry, list_start, body_list,
-                field[part], potential[part],
+                *columns(targets[part]), target_body[part], target_patch[part], *geometry,
+                list_start, body_list, field[part], potential[part],
             )  # fmt: skip
 
 

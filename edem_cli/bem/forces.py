@@ -48,6 +48,7 @@ def electrostatic_forces(
     eps: float,
     external_field: np.ndarray,
     check=never,
+    clusters=None,
 ):
     """Forces (B, 3) N and torques (B, 3) N m on the meshed bodies, forces (K, 3) on the point
     charges, and the energy U (J). body_position (B, 3) m are the meshed bodies' centres (the
@@ -93,7 +94,14 @@ def electrostatic_forces(
     )
 
     own_bound = np.zeros(3 * m)
-    if free.any():  # only a charged body's free charge sees its own bound charge
+    if free.any() and clusters is not None:  # two-level, each body its own list
+        field_own = np.empty((3 * m, 3))
+        clusters.field_potential(
+            patches.source, gauss_body, patches.source, bound,
+            np.arange(count + 1, dtype=np.int64), np.arange(count, dtype=np.int64),
+            field_own, own_bound, check, target_patch=np.repeat(np.arange(m), 3),
+        )  # fmt: skip
+    elif free.any():  # only a charged body's free charge sees its own bound charge
         own_bound = own_body_field_potential(
             patches.source,
             gauss_body,

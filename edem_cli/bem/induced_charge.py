@@ -178,6 +178,7 @@ class InducedCharge:
             self.eps,
             self.external_field,
             self.check,
+            clusters,
         )
         force, torque = np.zeros((self.count, 3)), np.zeros((self.count, 3))
         force[meshed], torque[meshed] = body_force, body_torque

@@ -73,16 +73,17 @@ def cluster_normal_field(
 
 @njit(cache=True, parallel=True, fastmath=True)
 def cluster_field_potential(
-    tx, ty, tz, target_body,
+    tx, ty, tz, target_body, target_patch,
     sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
     coarse_start, child_start, child, bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
     list_start, body_list, field, potential,
 ):  # fmt: skip
     """field (T, 3) and potential (T,) at each target from the bodies of its list, two-level
-    (module docstring; no own patch is left out: the lists hold other bodies only)."""
+    (module docstring), leaving out the target's own patch target_patch[i] (or -1)."""
     for i in prange(tx.shape[0]):
         b = target_body[i]
         xi, yi, zi = tx[i], ty[i], tz[i]
+        own = target_patch[i]
         ex = ey = ez = phi = 0.0
         for t in range(list_start[b], list_start[b + 1]):
             c = body_list[t]
@@ -98,6 +99,8 @@ def cluster_field_potential(
             for p in range(coarse_start[c], coarse_start[c + 1]):
                 dx, dy, dz = xi - cx[p], yi - cy[p], zi - cz[p]
                 if dx * dx + dy * dy + dz * dz > reach2[p]:
+                    if child_start[p + 1] - child_start[p] == 1 and child[child_start[p]] == own:
+                        continue
                     for q in range(SOURCES_PER_PATCH * p, SOURCES_PER_PATCH * (p + 1)):
                         fx, fy, fz, f = field_terms(
                             lump_charge[q], xi - lx[q], yi - ly[q], zi - lz[q]
@@ -106,6 +109,8 @@ def cluster_field_potential(
                 else:
                     for k in range(child_start[p], child_start[p + 1]):
                         j = child[k]
+                        if j == own:
+                            continue
                         for q in range(SOURCES_PER_PATCH * j, SOURCES_PER_PATCH * (j + 1)):
                             fx, fy, fz, f = field_terms(
                                 charge[q], xi - sx[q], yi - sy[q], zi - sz[q]
