@@ -40,6 +40,9 @@ class Backend(Protocol):
     """Whether the backend takes the patch clusters (bem/clusters.py) for its near sums; the
     solve then sums refined bodies' own patches two-level too."""
 
+    check: Callable[[], None]
+    """Set by the solver: the stop request's check (stop.py), to call between chunks."""
+
     def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
         """Bodies' centres (B, 3) m, bounding radii (B,) m and patch clusters (or None)
         before a solve."""
