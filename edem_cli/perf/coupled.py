@@ -71,13 +71,13 @@ def _half_width(count: int) -> float:
 def pour_case(count: int) -> str:
     half = _half_width(count)
     width = 2.0 * (half - MARGIN)
-    height = 1e-2 * count / (width * 1e3) ** 2 + 3e-3  # 10 mm^3 of region per body
+    height = 2e-2 * count / (width * 1e3) ** 2 + 3e-3  # 20 mm^3 of region per body
     return f"""
 name = "pour_{count}"
 [field]
 gravity = [0.0, 0.0, -9.81]
 [time]
-duration = 0.12
+duration = 0.25
 output_every = 100000
 checkpoint_every = 1000000
 [contact]
@@ -93,6 +93,7 @@ radius = {{ distribution = "uniform", min = 4e-4, max = 6e-4 }}
 aspect_ratio = {{ distribution = "uniform", min = 1.0, max = 3.0 }}
 orientation = "random"
 seed = 11
+max_attempts = 100000
 {_walls(half)}"""
 
 
