@@ -4,8 +4,9 @@ The runner's signal handler raises the flag; the run loop looks at it between sl
 steps, and the induced-charge solve looks at it between pieces of its work (GMRES
 iterations, chunks of targets of every large sum, batches of near integrals), so that a
 solve of any size stops within a fraction of a second. A computation that sees the flag
-raises StopRequested; the runner then rewinds to the last completed step, writes the
-checkpoint and ends with Interrupted (errors.py).
+raises StopRequested; the runner then rewinds to the start of the slice of steps (a
+completed step; the steps done in the slice are done again on resume), writes the checkpoint
+and ends with Interrupted (errors.py).
 """
 
 from __future__ import annotations

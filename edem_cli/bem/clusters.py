@@ -13,8 +13,11 @@ the children's 3-point sources. The error of the lumped field is of quadrupole o
 
     reach_P = OPEN rho_P + NEAR_FACTOR h_P      (h_P the largest child size)
 
-from c uses the lumps; a closer one sums the children, so every pair that bem/near.py
-corrects sees the children's own sources. A coarse patch that is not split is its own only
+from c uses the lumps; a closer one sums the children, so every operator pair that
+bem/near.py corrects (closer than NEAR_FACTOR sizes of the source patch) sees the children's
+own sources. A force pair admitted by the size of a much larger target patch (bodies whose
+smallest semi-axes differ by more than about 5:1) may see the lump instead: its correction is
+then off by the lump's error there. A coarse patch that is not split is its own only
 child: its lumps are its sources, with their charges, and it is never opened.
 """
 

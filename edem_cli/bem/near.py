@@ -36,7 +36,8 @@ from edem_cli.kernels.near_field import patch_integrals
 from edem_cli.stop import never
 
 NEAR_FACTOR = 2.0
-"""Pairs closer than this many patch sizes (of the source patch) are integrated accurately."""
+"""Pairs closer than this many patch sizes are integrated accurately: sizes of the source patch
+for the operator, of either patch for the force pairs."""
 
 
 @dataclass(frozen=True)

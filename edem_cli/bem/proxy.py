@@ -1,4 +1,4 @@
-"""The `proxy` backend: direct sums between nearby bodies, equivalent charges between far ones.
+"""The `proxy` backend: two-level sums between nearby bodies, equivalent charges between far ones.
 
 For each meshed body (centre c, bounding radius R = its largest semi-axis):
 - upward: K charges on the sphere UP_EQUIV R reproduce, outside the sphere UP_CHECK R, the
@@ -8,12 +8,14 @@ For each meshed body (centre c, bounding radius R = its largest semi-axis):
   fitted by K charges on the sphere DOWN_EQUIV R, which then give field and potential at the
   body's patches (all inside R).
 Bodies b, c are far when D >= DOWN_CHECK R_b + UP_CHECK R_c and D >= DOWN_EQUIV R_b +
-UP_EQUIV R_c (D the centre distance); all other pairs are summed directly. Costs per product:
-K M for the upward and downward steps, K K' per far pair (K' = K or COARSE_POINTS), direct
+UP_EQUIV R_c (D the centre distance). Near pairs are summed two-level (bem/clusters.py:
+coarse patches lumped, opened close to the target), and a target at least NEAR_PROXY_FROM R_c
+from a near body's centre sees it through that body's upward charges. Costs per product: K M
+for the upward and downward steps, K K' per far pair (K' = K or COARSE_POINTS), the two-level
 sums over near pairs: linear in M at a fixed number of bodies, and with a B^2 K K' term that
 stays small up to a few hundred bodies (measured in perf/electrostatics.py). The pair table
-is dense (B, B). Point charges are summed directly. Accuracy
-is set by K and the radius ratios; it is checked against the direct backend in the tests.
+is dense (B, B). Point charges are summed directly. Accuracy is set by K, the radius ratios
+and the clusters' opening radius; it is checked against the direct backend in the tests.
 """
 
 from __future__ import annotations

@@ -3,13 +3,13 @@
 Between solves the electrostatics stage holds the forces and torques of the last solve. The
 rule decides from the motion since that solve. For every body b that takes part,
 
-    m_b = (|x_b - x_b,0| + theta_b R_b) / L_b,     L_b = min(g_b + LENGTH_FLOOR s_b, R_b),
+    m_b = (|x_b - x_b,0| + theta_b R_b) / L_b,     L_b = min(max(g_b, 0) + LENGTH_FLOOR s_b, R_b),
 
-x_b,0 the centre at the last solve, theta_b the angle turned since then (from the quaternions),
-R_b the bounding radius, s_b the smallest semi-axis and g_b the gap (m) to the nearest other
-body that takes part, measured at the last solve: the force between close surfaces changes
-over a length of the order of their gap, and that of distant ones over the body size. A solve
-is due when max_b m_b exceeds the motion limit mu.
+x_b,0 the centre at the last solve, theta_b the angle turned since (zero for a sphere, whose
+field does not turn), R_b the bounding radius, s_b the smallest semi-axis and g_b the gap (m)
+to the nearest other body that takes part, at the last solve: the force between close
+surfaces changes over a length of the order of their gap, and that of distant ones over the
+body size. A solve is due when max_b m_b exceeds the motion limit mu.
 
 The limit adapts with error control. Each solve compares the forces held until then with the
 new ones,
@@ -17,18 +17,21 @@ new ones,
     e = max_b max(|F_b - F_b,held|, |T_b - T_b,held| / R_b) / max_b max(|F_b|, |T_b| / R_b),
 
 the change relative to the largest electrostatic force of the system (torques as forces at
-the bounding radius). A held force drifts in proportion to the motion, so the next limit is
-mu = m clip(SAFETY tol / e, SHRINK, GROW), at most MAX_LIMIT, m the motion at which this solve
-was due and tol the case's force_tolerance: the limit settles where the drift stays at about
-half the tolerance and follows changes of pace (approaches, impacts) within a few solves. A
-system at rest is solved once.
+the bounding radius; the largest of new and held, and at least a floor, so that forces at
+round-off level do not count). A held force drifts in proportion to the motion, so the next
+limit is mu = m clip(SAFETY tol / e, SHRINK, GROW), at most MAX_LIMIT, m the motion at which
+this solve was due and tol the case's force_tolerance: the limit settles where the drift
+stays at about half the tolerance and follows changes of pace (approaches, impacts) within a
+few solves. A system at rest is solved once.
 
 Contact events. While two bodies touch, the solve sees them at the contact gap g_min
 (bem/contact_gap.py) whatever their overlap, so their forces hardly change and the limit
-grows; when they part, the forces change at once. So the rule also follows every pair closer
-than its bounding radii at the last solve: its gap now is estimated as g_0 + (d - d_0), d the
-centre distance; when a pair crosses g_min either way, a solve is due at once and the limit
-starts again from FIRST_LIMIT, since what was learnt before the event does not hold after it.
+grows; when they part, the forces change at once. So the rule also follows every pair that
+can meet before the next solve (bounding spheres grown by L overlap at the last solve): its
+gap now is estimated as g_0 + (d - d_0), d the centre distance; when a pair crosses g_min
+either way, a solve is due at once and the limit starts again from FIRST_LIMIT, since what
+was learnt before the event does not hold after it. Turning is not counted in the estimate:
+an ellipsoid that parts from a neighbour by turning alone is caught by the motion limit.
 """
 
 from __future__ import annotations
@@ -50,15 +53,18 @@ MAX_LIMIT = 1.0
 """No body moves more than its length L_b between solves."""
 
 
-def close_pairs(position, quaternion, semi_axes, radius):
-    """Pairs (P, 2) of bodies whose bounding spheres overlap, in lexicographic order, and
-    their exact signed gaps (P,) m (kernels/pair_gap.py)."""
+def close_pairs(position, quaternion, semi_axes, radius, margin=None):
+    """Pairs (P, 2) of bodies whose bounding spheres grown by margin (N,) m (default 0)
+    overlap, in lexicographic order, and their exact signed gaps (P,) m
+    (kernels/pair_gap.py)."""
+    margin = np.zeros(position.shape[0]) if margin is None else margin
+    grown = radius + margin
     pairs = np.empty((0, 2), dtype=np.int64)
     if position.shape[0] > 1:
-        pairs = cKDTree(position).query_pairs(2.0 * radius.max(), output_type="ndarray")
+        pairs = cKDTree(position).query_pairs(2.0 * grown.max(), output_type="ndarray")
     if pairs.size:
         reach = np.linalg.norm(position[pairs[:, 1]] - position[pairs[:, 0]], axis=1)
-        pairs = pairs[reach < radius[pairs[:, 0]] + radius[pairs[:, 1]]]
+        pairs = pairs[reach < grown[pairs[:, 0]] + grown[pairs[:, 1]]]
     if pairs.size == 0:
         return np.empty((0, 2), dtype=np.int64), np.empty(0)
     pairs = pairs[np.lexsort((pairs[:, 1], pairs[:, 0]))].astype(np.int64)
@@ -75,10 +81,11 @@ def nearest_gaps(position, quaternion, semi_axes, radius) -> np.ndarray:
     if count < 2:
         return np.full(count, np.inf)
     distance, neighbour = cKDTree(position).query(position, k=min(count, NEIGHBOURS + 1))
-    gap = (distance[:, 1:] - radius[:, None] - radius[neighbour[:, 1:]]).min(axis=1)
+    sphere_gap = distance[:, 1:] - radius[:, None] - radius[neighbour[:, 1:]]
+    # pairs whose bounding spheres overlap take their exact gap instead
+    gap = np.where(sphere_gap < 0.0, np.inf, sphere_gap).min(axis=1)
     pairs, exact = close_pairs(position, quaternion, semi_axes, radius)
     if pairs.size:
-        gap[np.unique(pairs)] = np.inf
         np.minimum.at(gap, pairs[:, 0], exact)
         np.minimum.at(gap, pairs[:, 1], exact)
     return gap
@@ -101,14 +108,20 @@ class ResolveRule:
         taking_part: np.ndarray,
         semi_axes: np.ndarray,
         contact_gap: float,
+        force_floor: float = 0.0,
     ):
         self.tolerance = tolerance
         self.contact_gap = contact_gap
+        self.force_floor = force_floor
+        """N: e is measured against at least this force, so that forces at round-off level
+        (a lone neutral sphere in a uniform field) do not make every change look large."""
         self.taking_part = np.asarray(taking_part, dtype=np.int64)
         semi = semi_axes[self.taking_part]
         self.radius = semi.max(axis=1)
         self.smallest = semi.min(axis=1)
         self.semi_axes = semi
+        self.turn_arm = np.where(self.radius > self.smallest, self.radius, 0.0)
+        """A sphere's field does not change when it turns."""
         count = self.taking_part.size
         self.position = np.full((count, 3), np.nan)
         self.quaternion = np.full((count, 4), np.nan)
@@ -131,7 +144,7 @@ class ResolveRule:
             return np.inf
         part = self.taking_part
         shift = np.linalg.norm(position[part] - self.position, axis=1)
-        turn = turned_angle(quaternion[part], self.quaternion) * self.radius
+        turn = turned_angle(quaternion[part], self.quaternion) * self.turn_arm
         return float(np.max((shift + turn) / self.length))
 
     def contact_event(self, position: np.ndarray) -> bool:
@@ -161,15 +174,16 @@ class ResolveRule:
             change = self.relative_change(held, new)
             factor = GROW if change == 0.0 else SAFETY * self.tolerance / change
             self.limit = min(moved * float(np.clip(factor, SHRINK, GROW)), MAX_LIMIT)
-        if self.event:
+        if self.event or not np.isfinite(self.limit):
             self.limit, self.event = FIRST_LIMIT, False
         self.last_change = change
         self.position = position[part].copy()
         self.quaternion = quaternion[part].copy()
         gap = nearest_gaps(self.position, self.quaternion, self.semi_axes, self.radius)
         self.length = np.minimum(np.maximum(gap, 0.0) + LENGTH_FLOOR * self.smallest, self.radius)
+        # every pair that can meet before the next solve (each body moves at most L_b)
         self.pairs, self.pair_gap = close_pairs(
-            self.position, self.quaternion, self.semi_axes, self.radius
+            self.position, self.quaternion, self.semi_axes, self.radius, self.length
         )
         self.pair_distance = np.linalg.norm(
             self.position[self.pairs[:, 1]] - self.position[self.pairs[:, 0]], axis=1
@@ -185,6 +199,9 @@ class ResolveRule:
         scale = max(
             np.linalg.norm(new_f, axis=1).max(initial=0.0),
             np.linalg.norm(new_t, axis=1).max(initial=0.0),
+            np.linalg.norm(held_f, axis=1).max(initial=0.0),
+            np.linalg.norm(held_t, axis=1).max(initial=0.0),
+            self.force_floor,
         )
         if scale == 0.0:
             return 0.0

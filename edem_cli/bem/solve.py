@@ -15,7 +15,8 @@ tolerance ||b|| (its residual estimate).
 
 Own-body part: a body whose patches are its coarse mesh uses its (shape, kt) group's block,
 Nself (P, P), built once in the normalised particle frame (it is scale-invariant) with the
-accurate integrals for its near pairs; a refined body is summed directly with its near
+accurate integrals for its near pairs; a refined body is summed over its own patches,
+two-level when the backend is clustered (bem/clusters.py), else directly, with its near
 corrections. Preconditioner: block Jacobi with each group's LU factors of kbar I + dkappa
 Nself: refined patches are restricted to their parent (area-weighted mean), the block system
 solved, the result prolonged to the children, and the children's deviation from their parent
@@ -105,8 +106,8 @@ class ShapeBlocks:
 
 class SolvePlan:
     """The operator and preconditioner for one patch set. Bodies whose patches are their coarse
-    mesh use the fixed blocks (batched matrix products); refined bodies are summed directly,
-    with their near corrections."""
+    mesh use the fixed blocks (batched matrix products); refined bodies are summed over their
+    own patches (two-level with clusters, else directly), with their near corrections."""
 
     def __init__(
         self,

@@ -2,8 +2,8 @@
 rule 5).
 
 `checkpoint.h5` holds every array of the ParticleState, one group per stage that keeps state
-between steps (`contacts`: the contact list with its history; `electrostatics`: the warm start
-and the held energy), the step, dt and the resolved case.
+between steps (`contacts`: the contact list with its history; `electrostatics`: the warm start,
+the held energy and the adaptive re-solve rule's state), the step, dt and the resolved case.
 It is written to a temporary file in the same folder and moved into place with os.replace, so
 a reader only ever sees a complete checkpoint.
 """

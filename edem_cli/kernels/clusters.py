@@ -1,12 +1,13 @@
-"""Two-level sums over refined bodies: a coarse patch's children, or its lumped charges.
+"""Two-level sums: a coarse patch's children, or its lumped charges.
 
-A refined body's sources are grouped by coarse patch (bem/clusters.py). A body seen from
-beyond its proxy check sphere (bem/proxy.py) acts through its upward equivalent charges;
-otherwise, a target farther than reach_P from the centre of coarse patch P sees P's
-children through three lumped charges (same total charge and in-plane dipole); a closer
-target sums the children's 3-point sources one by one. Kernel units as kernels/coulomb.py:
-field q (r - s)/(4 pi |r - s|^3), potential q/(4 pi |r - s|). Parallel over targets, each
-target's sum in a fixed order: the same bits for any thread count.
+A body's sources are grouped by coarse patch (bem/clusters.py; an unrefined body's coarse
+patches are their own only children). A body seen from beyond its proxy check sphere
+(bem/proxy.py) acts through its upward equivalent charges; otherwise, a target farther than
+reach_P from the centre of coarse patch P sees P's children through three lumped charges
+(same total charge and in-plane dipole); a closer target sums the children's 3-point sources
+one by one. Kernel units as kernels/coulomb.py: field q (r - s)/(4 pi |r - s|^3), potential
+q/(4 pi |r - s|). Parallel over targets, each target's sum in a fixed order: the same bits
+for any thread count.
 """
 
 from __future__ import annotations

@@ -17,11 +17,29 @@ from __future__ import annotations
 import numpy as np
 
 from edem_cli.bem.resolve import ResolveRule
+from edem_cli.constants import VACUUM_PERMITTIVITY
 from edem_cli.errors import SimulationDiverged
 from edem_cli.mesh.cache import mesh_cache_dir
 from edem_cli.simulation import Simulation
 from edem_cli.state import ParticleState
 from edem_cli.stop import never
+
+FORCE_FLOOR = 1e-6
+"""The adaptive rule's force floor, as a fraction of natural_force."""
+
+
+def natural_force(charge: np.ndarray, radius: np.ndarray, eps: float, field: float) -> float:
+    """The system's natural electric force scale (N): the largest of |q| E, q^2/(4 pi eps R^2)
+    and eps E^2 R^2 over the bodies (charges q C, bounding radii R m, field E V/m)."""
+    if charge.size == 0:
+        return 0.0
+    return float(
+        max(
+            np.max(np.abs(charge) * field),
+            np.max(charge**2 / (4.0 * np.pi * eps * radius**2)),
+            np.max(eps * field**2 * radius**2),
+        )
+    )
 
 
 class ElectrostaticStage:
@@ -61,11 +79,20 @@ class ElectrostaticStage:
             )
         if self.solver is not None and self.update_every is None:
             bodies = self.solver.bodies
+            taking_part = np.concatenate((bodies.meshed, bodies.point))
             self.rule = ResolveRule(
                 config.force_tolerance,
-                np.concatenate((bodies.meshed, bodies.point)),
+                taking_part,
                 state.semi_axes,
                 config.contact_gap,
+                FORCE_FLOOR
+                * self.scale
+                * natural_force(
+                    state.charge[taking_part],
+                    state.semi_axes[taking_part].max(axis=1),
+                    VACUUM_PERMITTIVITY * sim.case.medium.permittivity,
+                    float(np.linalg.norm(sim.external_field)),
+                ),
             )
         if held and self.solver is not None:
             self.restore(held)

@@ -62,3 +62,13 @@ def test_the_limit_follows_the_measured_change_and_events_reset_it():
     assert rule.contact_event(apart) and rule.due(apart, quaternion)
     rule.solved(apart, quaternion, (force, zero), (force, zero))
     assert rule.limit == FIRST_LIMIT
+
+
+def test_a_near_neighbour_outside_the_bounding_sphere_counts_for_an_ellipsoid():
+    """Two 3:1 prolates side by side (bounding spheres overlap, true gap 1 s) and a sphere
+    0.1 s beyond the first one's tip: the first body's nearest gap is 0.1 s, not 1 s."""
+    semi = np.array([[3.0, 1.0, 1.0], [3.0, 1.0, 1.0], [1.0, 1.0, 1.0]])
+    position = np.array([[0.0, 0.0, 0.0], [0.0, 3.0, 0.0], [4.1 + 1e-9, 0.0, 0.0]])
+    quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
+    gap = nearest_gaps(position, quaternion, semi, semi.max(axis=1))
+    np.testing.assert_allclose(gap[:2], [0.1, 1.0], atol=1e-6)
