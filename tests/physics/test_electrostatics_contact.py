@@ -73,10 +73,11 @@ def test_two_sphere_force_matches_the_series_down_to_a_hundredth_of_a_radius(kap
 
 def test_the_default_backend_meets_the_series_too():
     """The worst case above (kappa_p = 10, opposite charges) with backend "auto" (two-level
-    sums, bem/clusters.py) instead of exact direct sums: still within 1% of F_c."""
+    sums, bem/clusters.py) instead of exact direct sums: still within 1% of F_c (at the
+    gaps where the error is largest: it grows as the gap closes)."""
     q2 = -0.2 * Q
     worst = 0.0
-    for gap in GAPS:
+    for gap in (0.2, 0.05, 0.02, 0.01):
         separation = (2.0 + gap) * A
         sol = _pair([[A] * 3] * 2, 10.0, [Q, q2], separation, backend="auto")
         exact = series.force(A, A, 10.0, 10.0, Q, q2, separation)
