@@ -115,7 +115,7 @@ def run(
 @app.command()
 def validate(
     names: list[str] | None = typer.Argument(
-        None, metavar="NAME", help="Benchmarks to run: a1, a2, b (default: all)."
+        None, metavar="NAME", help="Benchmarks to run: a1, a2, b, dem (default: all)."
     ),
     out: Path = typer.Option(
         Path("runs/validate"),
@@ -129,7 +129,7 @@ def validate(
         help="Coarse versions for CI (fewer points, no convergence series, a <= 4).",
     ),
 ) -> None:
-    """Reproduce the draft's benchmarks A.1, A.2 and B; exit 1 if any fails."""
+    """Reproduce the draft's benchmarks A.1, A.2, B and the DEM impact tests; exit 1 on a fail."""
     import time
 
     from edem_cli.errors import EXIT_DONE, CaseError, ValidationFailed

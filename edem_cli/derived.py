@@ -100,12 +100,15 @@ def safe_time_step(
 
 
 def damping_fraction(alpha: float) -> float:
-    """1 / (1 + 0.6 (alpha - 0.1)) for a damping ratio alpha > 0.1 (restitution below 0.87),
-    else 1: a damped contact is shorter and its force rises faster at first touch, so it
-    needs more steps for the same accuracy. At 50 steps per contact the realised e = 0.05 is
-    up to 2.9% off and e = 0.3 0.6%; with this factor (0.29 and 0.64) both are within 0.5%
-    (docs/physics.md section 4.6)."""
-    return 1.0 / (1.0 + 0.6 * max(alpha - 0.1, 0.0))
+    """1 / (1 + 0.6 max(alpha - 0.1, 0) + 1.5 max(alpha - 0.5, 0)) for a damping ratio alpha
+    (1 for restitution above 0.87): a damped contact is shorter and its force rises faster
+    at first touch, so it needs more steps for the same accuracy. The realised restitution
+    then depends on where in a step the first touch falls; with this factor it is within
+    0.33% of the configured value for every phase of the first touch (12 phases, e = 0.05 to
+    0.4, three materials; at the plain 1/50 e = 0.05 is up to 2.9% off, with the first term
+    alone 0.9%), docs/physics.md section 4.6. The second term costs 8% more steps at
+    e = 0.5 and 57% more at e = 0.3, none above e = 0.54."""
+    return 1.0 / (1.0 + 0.6 * max(alpha - 0.1, 0.0) + 1.5 * max(alpha - 0.5, 0.0))
 
 
 def step_count(steps: int | None, duration: float | None, dt: float) -> int:

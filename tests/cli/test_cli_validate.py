@@ -22,8 +22,14 @@ ROW_KEYS = {
     "a1": {"d_over_R", "patches", "computed", "reference", "rel_error"},
     "a2": {"a", "patches", "computed", "reference", "rel_error"},
     "b": {"case", "chi", "max_overlap_deviation", "max_velocity_deviation", "steps_ratio"},
+    "dem": {"test", "material", "graded", "error"},
 }
-FIGURES = {"a1": ["a1_energy"], "a2": ["a2_torque"], "b": ["b_fig3_unmodified", "b_fig4_modified"]}
+FIGURES = {
+    "a1": ["a1_energy"],
+    "a2": ["a2_torque"],
+    "b": ["b_fig3_unmodified", "b_fig4_modified"],
+    "dem": [f"dem_test{n}" for n in range(1, 9)],
+}
 
 
 @dataclass
@@ -57,7 +63,7 @@ def test_quick_validate_passes_and_prints_a_table(runs):
     assert_ok(runs.quick)
     out = runs.quick.stdout
     assert "benchmark" in out and "max error" in out, describe(runs.quick)
-    for name in ("a1", "a2", "b"):
+    for name in ("a1", "a2", "b", "dem"):
         assert any(line.split()[:2] == [name, "pass"] for line in out.splitlines()), out
 
 
@@ -67,7 +73,7 @@ def test_report_schema(runs):
     report = _report(runs.root / "out")
     assert report["edem_version"] == __version__
     assert report["quick"] is True and report["passed"] is True
-    assert [b["name"] for b in report["benchmarks"]] == ["a1", "a2", "b"]
+    assert [b["name"] for b in report["benchmarks"]] == ["a1", "a2", "b", "dem"]
     for bench in report["benchmarks"]:
         assert bench["passed"] is True
         assert isinstance(bench["tolerance"], float) and bench["tolerance"] > 0
@@ -78,6 +84,8 @@ def test_report_schema(runs):
             assert ROW_KEYS[bench["name"]] <= set(row), row
     b_cases = {row["case"] for row in report["benchmarks"][2]["rows"]}
     assert b_cases == {"reduced_unmodified", "reduced_modified"}
+    dem_tests = {row["test"] for row in report["benchmarks"][3]["rows"]}
+    assert dem_tests == set(range(1, 9))
 
 
 def test_figures_and_csvs_exist(runs):
@@ -103,7 +111,7 @@ def test_names_select_benchmarks_and_default_folder_is_runs_validate(runs):
 
 def test_unknown_name_is_bad_input(tmp_path):
     result = run_edem(tmp_path, "validate", "a1", "a3", "--out", "out")
-    assert_bad_input(result, "'a3'", "a1, a2, b")
+    assert_bad_input(result, "'a3'", "a1, a2, b, dem")
     assert not (tmp_path / "out").exists()
 
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from adhesion_reference import complete_adhesion_impact
 from impact_helpers import RADIUS, sphere_impact, wall_impact
 
 from edem_cli.contact_laws import FRICTION_LAWS
 from edem_cli.restitution import SMALLEST, damping_ratio, restitution
+from edem_cli.validation.dem_theory import microslip_impact
 
 
 def _scaled_restitution_rk4(alpha: float, steps: int = 20_000) -> float:
@@ -109,18 +109,22 @@ def test_elastic_impacts_without_tangential_work_keep_their_energy(model, fricti
 @pytest.mark.parametrize("poisson_ratio", [0.0, 0.25, 0.4])
 def test_pure_stick_elastic_impact_never_creates_energy(poisson_ratio):
     """mu = 10, e = 1. The reference is the exact quasi-static theory of complete adhesion
-    (adhesion_reference.py): its stick impact loses a quarter of the tangential energy,
-    because the contact recedes over stuck, sheared ground. The law may lose less (its
-    unloading rule is the stored force scaled with the stiffness, an approximation of that
-    theory) but never gains."""
+    (the microslip theory of edem_cli/validation/dem_theory.py with no slip): its stick
+    impact loses a quarter of the tangential energy, because the contact recedes over stuck,
+    sheared ground. The law may lose less (its unloading rule is the stored force scaled with
+    the stiffness, an approximation of that theory) but never gains."""
     vn, vt = 0.5, 0.3
     result = wall_impact(1.0, 10.0, tangential_speed=vt, normal_speed=vn,
                          poisson_ratio=poisson_ratio)  # fmt: skip
-    reference = complete_adhesion_impact(poisson_ratio, vn, vt)
+    # Sphere and wall of one material: E* = E / (2 (1 - nu^2)), G* = G / (2 (2 - nu)).
+    stiffness_ratio = (1.0 - poisson_ratio) / (2.0 * (2.0 - poisson_ratio))
+    stuck = 1e9  # no slip anywhere: complete adhesion
+    reference = microslip_impact(stuck, stiffness_ratio, vt / (stuck * vn))
+    reference_lost = 2.0 / 7.0 * (1.0 - reference.slip_ratio**2)  # of (1/2) m v_t^2
     tangential = 0.5 * (result.energy0 * 2.0 / (vn**2 + vt**2)) * vt**2  # (1/2) m v_t^2
     lost = (result.energy0 - result.energy1) / tangential
-    assert 0.0 < lost <= reference.lost_fraction * 1.01
-    assert reference.lost_fraction > 0.2
+    assert 0.0 < lost <= reference_lost * 1.01
+    assert reference_lost > 0.2
 
 
 def test_stick_regime_does_not_depend_on_the_time_step():
