@@ -76,16 +76,18 @@ class Collision:
     g_star: float
     extra: dict = field(default_factory=dict)
 
-    def contact_duration(self) -> float:
-        """Time between the zero crossings of the overlap, each linearly interpolated."""
+    def first_touch(self) -> float:
+        """Time (s) of the overlap's first zero crossing, linearly interpolated."""
         d, t = self.overlap, self.times
-        inside = np.flatnonzero(d > 0.0)
-        first, last = inside[0], inside[-1]
-        start = t[first - 1] + (t[first] - t[first - 1]) * (-d[first - 1]) / (
-            d[first] - d[first - 1]
-        )
-        end = t[last] + (t[last + 1] - t[last]) * d[last] / (d[last] - d[last + 1])
-        return float(end - start)
+        k = int(np.flatnonzero(d > 0.0)[0])
+        return float(t[k - 1] + (t[k] - t[k - 1]) * (-d[k - 1]) / (d[k] - d[k - 1]))
+
+    def contact_duration(self) -> float:
+        """Time (s) from the first touch to the overlap's last zero crossing (interpolated)."""
+        d, t = self.overlap, self.times
+        k = int(np.flatnonzero(d > 0.0)[-1])
+        end = t[k] + (t[k + 1] - t[k]) * d[k] / (d[k] - d[k + 1])
+        return float(end) - self.first_touch()
 
 
 def case(

@@ -50,7 +50,7 @@ def normal_impact(test: int, quick: bool) -> list[dict]:
             speed = 0.2
         hit = collide(data)
         theory = Hertz(hit.m_star, hit.r_star, hit.e_star, speed)
-        start = _first_touch(hit)
+        start = hit.first_touch()
         reference_force = theory.force_history(np.maximum(hit.times - start, 0.0))
         rebound = (hit.v1[0, 2] - (hit.v1[1, 2] if test == 1 else 0.0)) / speed
         measured = {
@@ -71,13 +71,6 @@ def normal_impact(test: int, quick: bool) -> list[dict]:
                        "overlap_m": hit.overlap, "reference_force_N": reference_force},
         })  # fmt: skip
     return points
-
-
-def _first_touch(hit) -> float:
-    """Time of first contact, the overlap's zero crossing linearly interpolated."""
-    d, t = hit.overlap, hit.times
-    k = int(np.flatnonzero(d > 0.0)[0])
-    return float(t[k - 1] + (t[k] - t[k - 1]) * (-d[k - 1]) / (d[k] - d[k - 1]))
 
 
 def _graded(
