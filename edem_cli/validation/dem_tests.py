@@ -110,11 +110,7 @@ def _wall_oblique(material, radius, normal_speed, tangential_speed, spin, e, mu)
     impulse, _ = coulomb_tangential_impulse(mass * (1.0 + e) * normal_speed, abs(slip), mu,
                                                   compliance)  # fmt: skip
     impulse *= math.copysign(1.0, slip)
-    predicted = {
-        "v_t": tangential_speed - impulse / mass,
-        "omega": spin + radius * impulse / hit.inertia[0],
-        "slip": slip - compliance * impulse,
-    }
+    predicted = _coulomb_after(hit, tangential_speed, spin, slip, impulse, compliance)
     measured = {
         "v_t": hit.v1[0, 0],
         "omega": hit.w1[0, 1],
@@ -122,6 +118,17 @@ def _wall_oblique(material, radius, normal_speed, tangential_speed, spin, e, mu)
     }
     threshold = mu * mass * (1.0 + e) * normal_speed * compliance
     return hit, predicted, measured, abs(slip) / threshold
+
+
+def _coulomb_after(hit, v_t, omega, slip, impulse, compliance) -> dict:
+    """Sphere 0's tangential velocity, spin omega_y and the contact-point slip after a
+    tangential impulse J_t (N s, opposing the slip): v_t - J_t/m, omega + R J_t/I,
+    slip - K J_t (K of coulomb_tangential_impulse)."""
+    return {
+        "v_t": v_t - impulse / hit.mass[0],
+        "omega": omega + hit.radius[0] * impulse / hit.inertia[0],
+        "slip": slip - compliance * impulse,
+    }
 
 
 def _oblique_point(
@@ -249,8 +256,7 @@ def _fixed_sphere_oblique(material, vn, omega, e, mu):
     compliance = 3.5 / mass
     slip = radius * omega
     impulse, _ = coulomb_tangential_impulse(mass * (1.0 + e) * vn, slip, mu, compliance)
-    predicted = {"v_t": -impulse / mass, "omega": -omega + radius * impulse / hit.inertia[0],
-                 "slip": slip - compliance * impulse}  # fmt: skip
+    predicted = _coulomb_after(hit, 0.0, -omega, slip, impulse, compliance)
     measured = {"v_t": hit.v1[0, 0], "omega": hit.w1[0, 1],
                 "slip": hit.v1[0, 0] - radius * hit.w1[0, 1]}  # fmt: skip
     margin = slip / (mu * mass * (1.0 + e) * vn * compliance)
@@ -282,9 +288,7 @@ def sphere_pair_spin_sweep(quick: bool) -> list[dict]:
                 impulse, _ = coulomb_tangential_impulse(
                     0.5 * mass * (1.0 + e) * 2.0 * v, slip, mu, compliance
                 )
-                predicted = {"v_t": -impulse / mass,
-                             "omega": -omega + radius * impulse / hit.inertia[0],
-                             "slip": slip - compliance * impulse}  # fmt: skip
+                predicted = _coulomb_after(hit, 0.0, -omega, slip, impulse, compliance)
                 relative = hit.v1[0] - hit.v1[1]
                 spin_sum = hit.w1[0, 1] + hit.w1[1, 1]
                 measured = {"v_t": hit.v1[0, 0], "omega": hit.w1[0, 1],
