@@ -137,6 +137,9 @@ class Output(Strict):
     writers: list[_registered(WRITERS)] = []
     """Writers to run besides the trajectory and the checkpoint, which always run: names of
     io/writers.py's WRITERS (each on its own cadence; thermo at time.output_every)."""
+    contacts: bool = False
+    """Write every contact of every frame into the trajectory (frames/contacts: pair or wall,
+    point, normal, overlap, normal and tangential force, sliding)."""
 
 
 class Material(Strict):

@@ -12,6 +12,11 @@ of 1; surface/{particle, mesh, scale, patch_start}: for each meshed particle its
 k, the scale (m) to multiply the vertices by, and where its patches start in
 frames/surface_charge (T, C), the total (free + induced) charge density of every patch, C/m^2.
 A patch's position is R(q)^T scale vertex + x_c (docs/physics.md section 1).
+
+With `[output] contacts`, also frames/contacts/{start, count} (T,): frame t's contacts are
+rows start[t] .. start[t] + count[t] - 1 of frames/contacts/{particles (K, 2) int64,
+wall (K,) int64, point (K, 3), normal (K, 3), overlap (K,), force_normal (K,),
+force_tangential (K, 3), sliding (K,) bool}, the records of stages/contact_records.py.
 """
 
 from __future__ import annotations
@@ -44,6 +49,11 @@ VECTOR_FIELDS = (
     "torque_contact",
     "torque_electric",
 )
+CONTACT_FIELDS = ("particles", "wall", "point", "normal", "overlap", "force_normal",
+                  "force_tangential", "sliding")  # fmt: skip
+"""The record datasets of frames/contacts: the arrays of stages.contact_records.ContactRecords."""
+CONTACT_CHUNK = 4096
+"""Rows per HDF5 chunk of the frames/contacts record datasets."""
 
 
 def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
@@ -51,6 +61,23 @@ def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
     values["angular_velocity"] = state.angular_velocity_inertial()
     values["quaternion"] = state.quaternion
     return values
+
+
+def per_frame_datasets(file: h5py.File):
+    """The datasets of an open trajectory with one entry per frame (along axis 0)."""
+    frames = file["frames"]
+    yield frames["step"]
+    yield frames["time"]
+    yield frames["quaternion"]
+    for name in VECTOR_FIELDS:
+        yield frames[name]
+    for name in ENERGY_NAMES:
+        yield frames["energy"][name]
+    if "surface_charge" in frames:
+        yield frames["surface_charge"]
+    if "contacts" in frames:
+        yield frames["contacts"]["start"]
+        yield frames["contacts"]["count"]
 
 
 class TrajectoryWriter:
@@ -68,9 +95,11 @@ class TrajectoryWriter:
         dt: float,
         case_toml: str,
         surface: dict[str, np.ndarray] | None = None,
+        contacts=None,
     ) -> TrajectoryWriter:
         """A new, empty trajectory for the particles of `state`; `surface` (see the module
-        docstring) adds the surface-charge datasets."""
+        docstring) adds the surface-charge datasets, `contacts` (ContactRecords, of any
+        length: it gives the datasets' types) the contact records."""
         file = h5py.File(path, "w")
         file.attrs.update(
             {
@@ -112,6 +141,21 @@ class TrajectoryWriter:
                 dtype=np.float64,
                 chunks=(1, max(count, 1)),
             )
+        if contacts is not None:
+            group = frames.create_group("contacts")
+            for name in ("start", "count"):
+                group.create_dataset(
+                    name, shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(256,)
+                )
+            for name in CONTACT_FIELDS:
+                value = getattr(contacts, name)
+                group.create_dataset(
+                    name,
+                    shape=(0, *value.shape[1:]),
+                    maxshape=(None, *value.shape[1:]),
+                    dtype=value.dtype,
+                    chunks=(CONTACT_CHUNK, *value.shape[1:]),
+                )
         return cls(file)
 
     @classmethod
@@ -129,6 +173,10 @@ class TrajectoryWriter:
             raise ValueError(f"{path}: frame steps are not increasing; cannot resume it")
         writer = cls(file)
         writer._resize(count)
+        if "contacts" in writer.frames:
+            group = writer.frames["contacts"]
+            rows = int(group["start"][count - 1] + group["count"][count - 1]) if count else 0
+            writer._resize_contacts(rows)
         file.attrs["case_toml"] = case_toml
         return writer
 
@@ -136,16 +184,12 @@ class TrajectoryWriter:
         for dataset in self._datasets():
             dataset.resize(count, axis=0)
 
+    def _resize_contacts(self, rows: int) -> None:
+        for name in CONTACT_FIELDS:
+            self.frames["contacts"][name].resize(rows, axis=0)
+
     def _datasets(self):
-        yield self.frames["step"]
-        yield self.frames["time"]
-        yield self.frames["quaternion"]
-        for name in VECTOR_FIELDS:
-            yield self.frames[name]
-        for name in ENERGY_NAMES:
-            yield self.frames["energy"][name]
-        if "surface_charge" in self.frames:
-            yield self.frames["surface_charge"]
+        return per_frame_datasets(self.file)
 
     @property
     def frame_count(self) -> int:
@@ -161,8 +205,10 @@ class TrajectoryWriter:
         time: float,
         energies: dict[str, float],
         surface_charge: np.ndarray | None = None,
+        contacts=None,
     ) -> None:
-        """Write the current state as the next frame."""
+        """Write the current state as the next frame (with its ContactRecords, if the file
+        has frames/contacts)."""
         t = self.frame_count
         self._resize(t + 1)
         self.frames["step"][t] = state.step
@@ -173,6 +219,15 @@ class TrajectoryWriter:
             self.frames["energy"][name][t] = energies[name]
         if surface_charge is not None and "surface_charge" in self.frames:
             self.frames["surface_charge"][t] = surface_charge
+        if contacts is not None and "contacts" in self.frames:
+            group = self.frames["contacts"]
+            first = int(group["start"][t - 1] + group["count"][t - 1]) if t else 0
+            self._resize_contacts(first + contacts.count)
+            if contacts.count:
+                for name in CONTACT_FIELDS:
+                    group[name][first:] = getattr(contacts, name)
+            group["start"][t] = first
+            group["count"][t] = contacts.count
 
     def flush(self) -> None:
         self.file.flush()

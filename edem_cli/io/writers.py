@@ -8,6 +8,7 @@ disk when the checkpoint is. On Ctrl-C the runner calls `save()` on every writer
 checkpoint writes itself). Built in:
 
     trajectory   trajectory.h5, frames at step 0, every output_every steps, at the end
+                 (with [output] contacts, every contact of each frame)
     thermo       thermo.csv, one row per frame: energies, contacts, largest speed
     checkpoint   checkpoint.h5, at step 0, every checkpoint_every steps, at the end
 
@@ -108,12 +109,22 @@ class TrajectoryOutput(Cadence):
         sim, state, stepper = context.sim, context.state, context.stepper
         super().__init__(sim.case.time.output_every, sim.steps)
         self.stepper = stepper
+        self.contacts = None
+        if sim.case.output.contacts:
+            from edem_cli.stages.contact_records import contact_records
+
+            self.contacts = contact_records
         path = context.folder / "trajectory.h5"
         if context.resume:
             self.file = TrajectoryWriter.reopen(path, state.step, self.every, context.case_toml)
         else:
             self.file = TrajectoryWriter.create(
-                path, state, sim.dt, context.case_toml, stepper.electrostatics.surface()
+                path,
+                state,
+                sim.dt,
+                context.case_toml,
+                stepper.electrostatics.surface(),
+                self.contacts(stepper) if self.contacts else None,
             )
 
     @property
@@ -128,7 +139,10 @@ class TrajectoryOutput(Cadence):
             state.step * stepper.sim.dt,
             stepper.energies(),
             stepper.electrostatics.surface_charge(),
+            self.contacts(stepper) if self.contacts else None,
         )
+        # Each frame reaches the file at once: a killed run leaves every written frame.
+        self.file.flush()
 
     def save(self) -> None:
         self.file.flush()

@@ -36,6 +36,9 @@ MOTION = 2
 NON_FINITE = 3
 RESULTS = 4
 
+WALL_FORCES = 6
+"""First column of wall_load holding per-wall forces (after the summed force and torque)."""
+
 
 @njit(cache=True, inline="always")
 def frame_values(q, w):
@@ -142,10 +145,12 @@ def _pass_chunks(
     in second-member order, which start_j (N + 1,) delimits per particle.
     wall_point (W, 3) m, or None when there are no walls (the wall code is then pruned at
     compile time: an argument's `is not None` test is decided by its type); wall_load
-    (N, 6), or (0, 6) without walls: scratch for each particle's wall force and torque
-    (N, N m). driven (N,) bool, or None when no particle is fixed or driven (its code is then
-    pruned, as the walls' are): fixed and driven particles, whose inverse mass and inertia
-    are zero, keep their velocity and inertial angular velocity (no gravity either).
+    (N, WALL_FORCES + 3 W), or (0, WALL_FORCES) without walls: scratch for each particle's
+    summed wall force and torque (N, N m), then the force of each wall on it (N), which the
+    contact records of the trajectory read (stages/contact_records.py). driven (N,) bool,
+    or None when no particle is fixed or driven (its code is then pruned, as the walls'
+    are): fixed and driven particles, whose inverse mass and inertia are zero, keep their
+    velocity and inertial angular velocity (no gravity either).
     rotation (N, 9), omega_inertial (N, 3) are read by the walls and rewritten after a drift;
     reference (N, 3) m, reference_quaternion (N, 4): positions and orientations at the last
     list build; rotation_reach (N,) m: 2 a_max, 0 for spheres (kernels.candidates).
@@ -205,6 +210,8 @@ def _pass_chunks(
                         )
                         for k in range(HISTORY):
                             wall_history[n, wl, k] = kept[k]
+                        for k in range(3):
+                            wall_load[n, WALL_FORCES + 3 * wl + k] = fw[k]
                         f0, f1, f2 = f0 + fw[0], f1 + fw[1], f2 + fw[2]
                         t0, t1, t2 = t0 + tw[0], t1 + tw[1], t2 + tw[2]
                         wall_energy += u

@@ -34,8 +34,10 @@ class ParticlePass:
         self.omega_inertial = np.empty((state.count, 3))
         self.total_force = state.force_contact + state.force_electric
         self.total_torque = state.torque_contact + state.torque_electric
-        self.wall_load = np.zeros((state.count if len(sim.wall_point) else 0, 6))
-        """Scratch of the pass: each particle's wall force (N) and torque (N m)."""
+        walls = len(sim.wall_point)
+        self.wall_load = np.zeros((state.count if walls else 0, kernels.WALL_FORCES + 3 * walls))
+        """Scratch of the pass: each particle's summed wall force (N) and torque (N m), then
+        the force of each wall on it (N)."""
         self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
         self.totals = (0.0, 0.0, 0.0, 0.0)
         """The results of the last pass combined (kernels.step._pass_totals)."""

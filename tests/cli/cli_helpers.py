@@ -433,3 +433,34 @@ def checkpoint_step(path: Path) -> int:
 def ellipsoid_mass(semi_axes: Sequence[float], density: float) -> float:
     a, b, c = semi_axes
     return 4.0 / 3.0 * math.pi * a * b * c * density
+
+
+def assert_runs_identical(straight, resumed) -> None:
+    """Every frames/ and particles/ dataset and every checkpoint dataset of two run folders
+    are exactly equal (np.array_equal, not allclose)."""
+    for group in ("frames", "particles"):
+        a = h5_datasets(straight / "trajectory.h5", group)
+        b = h5_datasets(resumed / "trajectory.h5", group)
+        assert sorted(a) == sorted(b), group
+        for name in a:
+            assert exactly_equal(a[name], b[name]), (
+                f"{name} differs: max |diff| {np.max(np.abs(a[name] - b[name]))}"
+            )
+    energies = [
+        name
+        for name in h5_datasets(straight / "trajectory.h5", "frames")
+        if name.startswith("frames/energy/")
+    ]
+    assert len(energies) >= 4
+    a = h5_datasets(straight / "checkpoint.h5")
+    b = h5_datasets(resumed / "checkpoint.h5")
+    assert sorted(a) == sorted(b)
+    assert any(name.startswith("state/") for name in a)
+    for name in a:
+        assert exactly_equal(a[name], b[name]), f"checkpoint {name} differs"
+    with (
+        h5py.File(straight / "checkpoint.h5", "r") as fa,
+        h5py.File(resumed / "checkpoint.h5", "r") as fb,
+    ):
+        assert int(fa.attrs["step"]) == int(fb.attrs["step"])
+        assert fa.attrs["dt"] == fb.attrs["dt"]

@@ -14,11 +14,10 @@ from cli_helpers import (
     Scenario,
     assert_bad_input,
     assert_ok,
+    assert_runs_identical,
     assert_unchanged,
     checkpoint_step,
     colliding_case,
-    exactly_equal,
-    h5_datasets,
     run_edem,
     run_many,
     run_scenarios,
@@ -28,35 +27,9 @@ from cli_helpers import (
 )
 
 
-def assert_runs_identical(straight, resumed) -> None:
-    """Every frames/ and particles/ dataset and every checkpoint dataset of two run folders
-    are exactly equal (np.array_equal, not allclose)."""
-    for group in ("frames", "particles"):
-        a = h5_datasets(straight / "trajectory.h5", group)
-        b = h5_datasets(resumed / "trajectory.h5", group)
-        assert sorted(a) == sorted(b), group
-        for name in a:
-            assert exactly_equal(a[name], b[name]), (
-                f"{name} differs: max |diff| {np.max(np.abs(a[name] - b[name]))}"
-            )
-    energies = [
-        name
-        for name in h5_datasets(straight / "trajectory.h5", "frames")
-        if name.startswith("frames/energy/")
-    ]
-    assert len(energies) >= 4
-    a = h5_datasets(straight / "checkpoint.h5")
-    b = h5_datasets(resumed / "checkpoint.h5")
-    assert sorted(a) == sorted(b)
-    assert any(name.startswith("state/") for name in a)
-    for name in a:
-        assert exactly_equal(a[name], b[name]), f"checkpoint {name} differs"
-    with (
-        h5py.File(straight / "checkpoint.h5", "r") as fa,
-        h5py.File(resumed / "checkpoint.h5", "r") as fb,
-    ):
-        assert int(fa.attrs["step"]) == int(fb.attrs["step"])
-        assert fa.attrs["dt"] == fb.attrs["dt"]
+def colliding_case_with_contact_records(**keys) -> str:
+    """colliding_case writing frames/contacts, whose rows a resume must cut back too."""
+    return colliding_case(**keys) + "\n[output]\ncontacts = true\n"
 
 
 @pytest.mark.parametrize(
@@ -65,6 +38,7 @@ def assert_runs_identical(straight, resumed) -> None:
         pytest.param(tumbling_case, 300, 23, 110, id="free-rotation-cadences-not-dividing-N"),
         pytest.param(tumbling_case, 300, 50, 100, id="free-rotation-cadences-dividing-N"),
         pytest.param(colliding_case, 275, 23, 110, id="resume-in-mid-contact"),
+        pytest.param(colliding_case_with_contact_records, 275, 23, 110, id="with-contact-records"),
     ],
 )
 def test_resume_is_bitwise_identical_to_a_straight_run(
@@ -82,10 +56,13 @@ def test_resume_is_bitwise_identical_to_a_straight_run(
     ):
         assert_ok(result)
     assert checkpoint_step(tmp_path / "resumed" / "checkpoint.h5") == n
-    if make_case is colliding_case:
+    if make_case is not tumbling_case:
         with h5py.File(tmp_path / "resumed" / "trajectory.h5", "r") as file:
             assert file["frames/step"][-1] == n
             assert np.any(file["frames/force_contact"][-1] != 0), "not in contact at step N"
+            if make_case is colliding_case_with_contact_records:
+                # The off-cadence frame at N and its contact rows are cut on resume.
+                assert file["frames/contacts/count"][-1] > 0
     assert_ok(
         run_edem(
             tmp_path,
