@@ -246,8 +246,86 @@ def pair_table(case: Case, key: str, convert) -> np.ndarray:
 
 def build(case: Case) -> tuple[ParticleState, Simulation]:
     """The initial state (step 0, forces zero) and the simulation parameters of a case.
-    Raises CaseError for populations that do not fit, particles outside the domain and initial
-    overlaps (unless contact.allow_initial_overlap)."""
+    Raises CaseError for populations that do not fit, particles outside the domain, initial
+    overlaps (unless contact.allow_initial_overlap), derived quantities that are not finite
+    and positive (mass, inertia, contact modulus, time step), more patches than
+    limits.patches, and numbers beyond floating-point range."""
+    with np.errstate(all="ignore"):
+        try:
+            return _build(case)
+        except (ArithmeticError, np.linalg.LinAlgError) as exc:
+            raise CaseError(
+                "the case's numbers are beyond what edem can compute with "
+                f"({type(exc).__name__}: {str(exc)[:200]}); give lengths, densities, moduli "
+                "and charges of physical size, in SI units (m, kg/m^3, Pa, C)"
+            ) from None
+
+
+def _check_bodies(state: ParticleState, case: Case, labels: list[str]) -> None:
+    """Mass and inertia finite and positive for every particle."""
+    bad = ~(
+        np.isfinite(state.mass)
+        & (state.mass > 0.0)
+        & np.isfinite(state.inertia).all(axis=1)
+        & (state.inertia > 0.0).all(axis=1)
+    )
+    if bad.any():
+        i = int(np.argmax(bad))
+        density = case.material[int(state.material[i])].density
+        raise CaseError(
+            f"{labels[i]}: semi_axes {state.semi_axes[i].tolist()} m and density {density} "
+            f"kg/m^3 give a mass of {state.mass[i]:.4g} kg and principal moments "
+            f"{state.inertia[i].tolist()} kg m^2, which must be finite and positive: give "
+            f"semi-axes of physical size in m ({int(bad.sum())} particle(s) affected)"
+        )
+
+
+def _check_moduli(e_star: np.ndarray, case: Case, used: np.ndarray) -> None:
+    """Every contact modulus E* of the materials in use finite and positive."""
+    for i in used:
+        if not (np.isfinite(e_star[i]).all() and (e_star[i] > 0.0).all()):
+            m = case.material[int(i)]
+            raise CaseError(
+                f"material {m.name!r}: youngs_modulus = {m.youngs_modulus} Pa gives a contact "
+                f"modulus E* that is not a finite positive number; give a modulus of physical "
+                "size in Pa"
+            )
+
+
+def _check_time_step(dt: float, safe_dt: float, case: Case) -> None:
+    if not (np.isfinite(dt) and dt > 0.0):
+        source = (
+            f"the safe estimate from the particles' sizes, densities and moduli ({safe_dt!r} s)"
+            if case.time.dt == "auto"
+            else f"time.dt = {case.time.dt!r}"
+        )
+        raise CaseError(
+            f"time.dt: the time step must be a finite positive number of seconds; "
+            f"{source} is not. Check that sizes, densities and moduli are of physical size"
+        )
+
+
+def _check_patches(case: Case, state: ParticleState) -> None:
+    """Coarse patches within limits.patches (before anything is meshed)."""
+    from edem_cli.bem.layout import coarse_patch_count
+    from edem_cli.config.models import BYTES_PER_PATCH
+
+    config = case.electrostatics
+    patches = coarse_patch_count(
+        state.semi_axes, state.charge, state.permittivity, case.medium.permittivity,
+        config.patches_per_unit_sphere,
+    )  # fmt: skip
+    if patches > case.limits.patches:
+        raise CaseError(
+            f"electrostatics.patches_per_unit_sphere = {config.patches_per_unit_sphere} gives "
+            f"{patches:,} surface patches, more than limits.patches = "
+            f"{case.limits.patches:,}: meshing and solving them would take about "
+            f"{patches * BYTES_PER_PATCH / 1e9:.3g} GB of memory and minutes per solve. Lower "
+            "patches_per_unit_sphere, or raise limits.patches to run it"
+        )
+
+
+def _build(case: Case) -> tuple[ParticleState, Simulation]:
     material_index = {m.name: i for i, m in enumerate(case.material)}
     parts = [_explicit_particles(case, material_index)]
     for index in range(len(case.population)):
@@ -283,6 +361,9 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         permittivity=permittivity,
         material=material,
     )
+    _check_bodies(state, case, labels)
+    if case.electrostatics.enabled:
+        _check_patches(case, state)
 
     box = _check_domain(case, state.position, state.semi_axes.max(axis=1), labels)
     wall_normal = np.array([unit_vector(w.normal) for w in case.wall]).reshape(-1, 3)
@@ -301,6 +382,7 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         np.array([m.poisson_ratio for m in case.material]),
     )
     used = np.unique(material)
+    _check_moduli(e_star, case, np.union1d(used, walls[2]))
     damping = pair_table(case, "restitution", damping_ratio)
     impact = case.contact.impact_velocity or derived.impact_speed_estimate(
         state.velocity, state.position, walls[0], np.asarray(case.field.gravity, float)
@@ -316,6 +398,7 @@ def build(case: Case) -> tuple[ParticleState, Simulation]:
         float(damping[np.ix_(used, np.union1d(used, walls[2]))].max()),
     )
     dt = safe_dt if case.time.dt == "auto" else float(case.time.dt)
+    _check_time_step(dt, safe_dt, case)
     warnings = ()
     if dt > safe_dt:
         warnings = (

@@ -6,6 +6,8 @@ h5py, pydantic) are imported inside the commands so that `edem --help` answers a
 
 from __future__ import annotations
 
+import os
+import signal
 import sys
 from pathlib import Path
 
@@ -90,7 +92,7 @@ def run(
     quiet: bool = typer.Option(False, "--quiet", help="No progress bar."),
 ) -> None:
     """Simulate a case; write case.toml, trajectory.h5, checkpoint.h5 and log.txt."""
-    from edem_cli.errors import EdemError
+    from edem_cli.errors import EdemError, OutputError
     from edem_cli.runner import run as run_case
 
     bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
@@ -105,6 +107,15 @@ def run(
             warn=lambda text: typer.echo(f"warning: {text}", err=True),
         )
     except EdemError as exc:
+        if bar is not None:
+            bar.close()
+        if isinstance(exc, OutputError):
+            # The files of the failed write are still open: closing them, or the clean-up of
+            # a normal exit, would write again. Leave at once.
+            typer.echo(f"error: {exc}", err=True)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(exc.exit_code)
         _end(exc)
     finally:
         if bar is not None:
@@ -221,12 +232,22 @@ def info(
         _end(exc)
 
 
+def _interrupt(signum, frame) -> None:
+    """Ctrl-C or SIGTERM outside the run's loop: one line, then KeyboardInterrupt, which
+    ends the command with exit code 130 (typer's handling, or main's)."""
+    sys.stderr.write("error: interrupted\n")
+    raise KeyboardInterrupt
+
+
 def main() -> None:
-    """Console-script entry point; Ctrl-C outside the stepping loop exits 130 quietly."""
+    """Console-script entry point. Until the run's loop takes the signals over (runner.py,
+    which checkpoints first), Ctrl-C and SIGTERM exit 130 with one line: during start-up,
+    `check` and `validate` alike."""
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, _interrupt)
     try:
         app()
     except KeyboardInterrupt:
         from edem_cli.errors import Interrupted
 
-        typer.echo("error: interrupted", err=True)
         sys.exit(Interrupted.exit_code)

@@ -5,6 +5,7 @@ command line's exit codes (README, "Exit codes").
     1    a validation benchmark failed          ValidationFailed
     2    bad input (case, override, folder)     CaseError
     3    the simulation diverged                SimulationDiverged
+    4    the run folder could not be written    OutputError
     130  interrupted (Ctrl-C, SIGTERM)          Interrupted
 """
 
@@ -38,6 +39,13 @@ class SimulationDiverged(EdemError):
     def __init__(self, message: str, detail: str = ""):
         super().__init__(message)
         self.detail = detail or message
+
+
+class OutputError(EdemError):
+    """Writing the run folder failed (disk full, file too large, read-only, no permission).
+    Exit code 4; the last complete checkpoint is kept."""
+
+    exit_code = 4
 
 
 class Interrupted(EdemError):

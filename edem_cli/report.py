@@ -27,26 +27,14 @@ def _bytes(count: float) -> str:
 
 def _patch_count(case, state) -> int:
     """Coarse patches of all meshed bodies (before local refinement)."""
-    from edem_cli.bem.layout import participants
-    from edem_cli.mesh import target_patch_count
+    from edem_cli.bem.layout import coarse_patch_count
 
-    meshed, _ = participants(
-        state.semi_axes, state.charge, state.permittivity, case.medium.permittivity
-    )
-    shapes, count = (
-        np.unique(
-            state.semi_axes[meshed] / state.semi_axes[meshed].min(axis=1, keepdims=True),
-            axis=0,
-            return_counts=True,
-        )
-        if meshed.size
-        else ((), ())
-    )
-    return int(
-        sum(
-            n * target_patch_count(s, case.electrostatics.patches_per_unit_sphere)
-            for s, n in zip(shapes, count)
-        )
+    return coarse_patch_count(
+        state.semi_axes,
+        state.charge,
+        state.permittivity,
+        case.medium.permittivity,
+        case.electrostatics.patches_per_unit_sphere,
     )
 
 

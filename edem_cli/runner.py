@@ -8,8 +8,10 @@ last step; checkpoints every `checkpoint_every` steps, at the end and on interru
 from __future__ import annotations
 
 import signal
+import sys
 import time as clock
 from collections.abc import Callable
+from contextlib import ExitStack
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -18,8 +20,10 @@ import numpy as np
 
 from edem_cli import __version__
 from edem_cli.config.load import case_to_toml, load_case
-from edem_cli.errors import CaseError, Interrupted, SimulationDiverged
+from edem_cli.errors import CaseError, Interrupted, OutputError, SimulationDiverged
 from edem_cli.io import run_folder
+from edem_cli.io.lock import RunLock
+from edem_cli.io.room import check_room
 from edem_cli.io.writers import RunContext, TrajectoryOutput, Writer, WriterEntry, run_writers
 from edem_cli.stop import StopRequest, StopRequested
 
@@ -67,13 +71,16 @@ SLICE_SECONDS = 0.2
 """Wall time of one call to Stepper.advance between checks of Ctrl-C and progress."""
 
 
-def _write_due(writers: list, stepper, log: Callable[[str], None]) -> None:
+def _write_due(writers: list, stepper, log: Callable[[str], None], folder: Path) -> None:
     """Every writer due at the current step writes, in order; before a writer that syncs
     (the checkpoint) the state is checked and the writers before it are flushed. At each
-    trajectory frame the log gets the electrostatics' counts since the last frame."""
+    trajectory frame the log gets the electrostatics' counts since the last frame. Nothing
+    is written unless the disk has room for it (io/room.py)."""
     from edem_cli.stepper import assert_finite
 
     step = stepper.state.step
+    if any(writer.due(step) for _, writer in writers):
+        check_room(folder, _frame_bytes(stepper), _checkpoint_bytes(stepper))
     if any(isinstance(writer, TrajectoryOutput) and writer.due(step) for _, writer in writers):
         report = stepper.electrostatics.frame_report()
         if report is not None:
@@ -85,6 +92,35 @@ def _write_due(writers: list, stepper, log: Callable[[str], None]) -> None:
                 for _, earlier in writers[:index]:
                     earlier.save()
             writer.write()
+
+
+def _close_writers(writers: list) -> None:
+    """Close every writer, even when one fails (on a full disk the trajectory's close can),
+    then raise the first failure."""
+    failure = None
+    for _, writer in writers:
+        try:
+            writer.close()
+        except OSError as exc:
+            failure = failure or exc
+    if failure is not None:
+        raise failure
+
+
+def _frame_bytes(stepper) -> int:
+    """Estimated bytes of one trajectory frame: 25 numbers per particle, the surface charges,
+    up to one contact record (17 numbers) per particle and pair."""
+    state = stepper.state
+    surface = stepper.electrostatics.surface_charge()
+    contacts = stepper.contact.touching_pairs() + state.count
+    return 8 * (25 * state.count + (0 if surface is None else surface.size) + 17 * contacts)
+
+
+def _checkpoint_bytes(stepper) -> int:
+    """Bytes of the arrays a checkpoint holds."""
+    arrays = list(stepper.state.arrays().values())
+    arrays += [a for stage in stepper.stage_arrays().values() for a in stage.values()]
+    return sum(np.asarray(a).nbytes for a in arrays)
 
 
 class _Pace:
@@ -136,12 +172,35 @@ def run(
     progress: ProgressCallback | None = None,
     warn: Callable[[str], None] | None = None,
 ) -> RunSummary:
-    """Run (or resume) a case. Raises CaseError before touching any file on bad input,
-    SimulationDiverged (last checkpoint kept) and Interrupted (checkpoint written).
-    Floating-point overflow is not warned about: a non-finite state is reported as
-    divergence instead."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        return _run(case_path, out, overrides, resume, overwrite, progress, warn)
+    """Run (or resume) a case. Raises CaseError before touching any file on bad input (or
+    when another run holds the folder), SimulationDiverged (last checkpoint kept),
+    OutputError when the folder cannot be written (last complete checkpoint kept) and
+    Interrupted (checkpoint written). Floating-point overflow is not warned about: a
+    non-finite state is reported as divergence instead."""
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            return _run(case_path, out, overrides, resume, overwrite, progress, warn)
+    except OSError as exc:
+        UNCLOSED.append(exc)  # its traceback holds the open files (see _run)
+        # HDF5 objects freed after a failed write report the failure again, once each.
+        sys.unraisablehook = lambda unraisable: None
+        raise OutputError(
+            f"writing the run folder failed: {os_reason(exc)}. The last complete checkpoint "
+            "is kept: free space or fix the permission, then continue with --resume (or, if "
+            "the run had not written its first checkpoint, run it again)"
+        ) from None
+
+
+UNCLOSED: list[OSError] = []
+"""I/O failures whose files were left open: freeing them would write to them again, so the
+command line ends the process without that (os._exit, cli.py)."""
+
+
+def os_reason(exc: OSError) -> str:
+    """An OSError in one line: its reason and file, without HDF5's error stack."""
+    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+    reason = exc.strerror or text
+    return f"{reason} ({exc.filename})" if exc.filename else reason
 
 
 def _run(
@@ -162,128 +221,147 @@ def _run(
     from edem_cli.stages.detect import ContactList
     from edem_cli.stepper import Stepper, assert_finite
 
-    state, sim = build(case)
-    if resume:
-        checkpoint = run_folder.resumable_checkpoint(folder, case_toml)
-        if checkpoint.dt != sim.dt:
-            raise CaseError(
-                f"--resume: the time step resolved to {sim.dt!r} s but the run used "
-                f"{checkpoint.dt!r} s"
-            )
-        if sim.steps < checkpoint.state.step:
-            raise CaseError(
-                f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
-                f"{checkpoint.state.step}; give at least that many steps"
-            )
-        state = checkpoint.state
-        contacts = ContactList.from_arrays(checkpoint.stages["contacts"], state)
-        held = checkpoint.stages.get("electrostatics")
-        if state.step == sim.steps:
-            return RunSummary(
-                folder=folder,
-                particles=state.count,
-                first_step=state.step,
-                last_step=state.step,
-                dt=sim.dt,
-                wall_seconds=0.0,
-                frames=run_folder.frame_count(folder),
-            )
-    else:
-        contacts = held = None
-        if overwrite:
-            run_folder.clear(folder)
-    request = StopRequest()
-    stepper = Stepper(state, sim, contacts, held, request.check)
-    if not resume:
-        try:
-            with _StopFlag(request):
-                stepper.evaluate_forces()
-            assert_finite(state, sim)
-        except StopRequested:
-            raise Interrupted("interrupted at step 0, before anything was written") from None
-        except SimulationDiverged as exc:
-            raise CaseError(
-                f"the initial state cannot be simulated: {exc.detail} at step 0. "
-                "Start from a state with shallower overlaps (contact."
-                "allow_initial_overlap accepts overlaps of up to 30% of the "
-                "smaller semi-axis)."
-            ) from None
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "case.toml").write_text(case_toml, encoding="utf-8")
-    log = RunLog(folder / "log.txt")
-    log.write(
-        f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
-        f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
-        f"steps={state.step}->{sim.steps}"
-    )
-    for warning in sim.warnings:
-        log.write(f"warning: {warning}")
-        if warn is not None:
-            warn(warning)
-    context = RunContext(folder, stepper, case_toml, resume, log.write)
-    first_step = state.step
-    started = clock.perf_counter()
-    last_report = started
-    writers: list[tuple[WriterEntry, Writer]] = []
-    named: dict[str, Writer] = {}
-    try:
-        for name, entry in run_writers(case.output.writers):
-            named[name] = entry.open(context)
-            writers.append((entry, named[name]))
+    with ExitStack() as locked:
+        state, sim = build(case)
+        if resume:
+            # Read under the lock: no other run is writing the checkpoint.
+            locked.enter_context(RunLock.take(folder))
+            run_folder.check(folder, resume, overwrite, locked=True)
+            checkpoint = run_folder.resumable_checkpoint(folder, case_toml)
+            if checkpoint.dt != sim.dt:
+                raise CaseError(
+                    f"--resume: the time step resolved to {sim.dt!r} s but the run used "
+                    f"{checkpoint.dt!r} s"
+                )
+            if sim.steps < checkpoint.state.step:
+                raise CaseError(
+                    f"--resume: time.steps = {sim.steps} is below the checkpoint's step "
+                    f"{checkpoint.state.step}; give at least that many steps"
+                )
+            if checkpoint.state.count != state.count:
+                raise CaseError(
+                    f"--resume: the checkpoint holds {checkpoint.state.count} particles but "
+                    f"the case has {state.count}; it is damaged. Start again with --overwrite."
+                )
+            state = checkpoint.state
+            contacts = ContactList.from_arrays(checkpoint.stages["contacts"], state)
+            held = checkpoint.stages.get("electrostatics")
+            if state.step == sim.steps:
+                return RunSummary(
+                    folder=folder,
+                    particles=state.count,
+                    first_step=state.step,
+                    last_step=state.step,
+                    dt=sim.dt,
+                    wall_seconds=0.0,
+                    frames=run_folder.frame_count(folder),
+                )
+        else:
+            contacts = held = None
+        request = StopRequest()
+        stepper = Stepper(state, sim, contacts, held, request.check)
         if not resume:
-            _write_due(writers, stepper, log.write)  # step 0: the first frame and checkpoint
-        pace = _Pace()
-        with _StopFlag(request) as stop:
-            while state.step < sim.steps:
-                # Up to the next step at which a writer is due, in slices of about
-                # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
-                boundary = min(writer.next_due(state.step) for _, writer in writers)
-                if boundary <= state.step:
-                    raise RuntimeError(
-                        f"a writer is due again at step {boundary} (now {state.step})"
-                    )
-                steps = min(boundary - state.step, pace.steps)
-                snapshot = stepper.snapshot() if stepper.can_stop_mid_step else None
-                pace.start()
-                try:
-                    stepper.advance(steps)
-                except StopRequested:
-                    stepper.rewind(snapshot)  # to the slice's start: a completed step
-                else:
-                    pace.stop(steps)
-                    _write_due(writers, stepper, log.write)
-                if stop.raised:
-                    assert_finite(state, sim)
-                    for _, writer in writers:
-                        writer.save()
-                    log.write(f"interrupted at step {state.step}; checkpoint written")
-                    raise Interrupted(
-                        f"interrupted at step {state.step}; checkpoint written to "
-                        f"{folder / 'checkpoint.h5'}; continue with --resume"
-                    )
-                now = clock.perf_counter()
-                if progress is not None and now - last_report > 0.1:
-                    progress(state.step - first_step, sim.steps - first_step)
-                    last_report = now
-    except SimulationDiverged as exc:
-        log.write(str(exc))
-        raise
-    finally:
-        frames = named["trajectory"].frame_count if "trajectory" in named else 0
-        for _, writer in writers:
-            writer.close()
-    elapsed = clock.perf_counter() - started
-    if progress is not None:
-        progress(sim.steps - first_step, sim.steps - first_step)
-    summary = RunSummary(
-        folder=folder,
-        particles=state.count,
-        first_step=first_step,
-        last_step=state.step,
-        dt=sim.dt,
-        wall_seconds=elapsed,
-        frames=frames,
-    )
-    log.write(summary.line())
-    log.close()
-    return summary
+            try:
+                with _StopFlag(request):
+                    stepper.evaluate_forces()
+                assert_finite(state, sim)
+            except StopRequested:
+                raise Interrupted("interrupted at step 0, before anything was written") from None
+            except SimulationDiverged as exc:
+                raise CaseError(
+                    f"the initial state cannot be simulated: {exc.detail} at step 0. "
+                    "Start from a state with shallower overlaps (contact."
+                    "allow_initial_overlap accepts overlaps of up to 30% of the "
+                    "smaller semi-axis)."
+                ) from None
+            # Locked before the first byte is written; checked again under the lock.
+            locked.enter_context(RunLock.take(folder))
+            restarted = run_folder.check(folder, resume, overwrite, locked=True)
+            run_folder.clear(folder)  # an earlier run (--overwrite) or an interrupted start
+        (folder / "case.toml").write_text(case_toml, encoding="utf-8")
+        log = RunLog(folder / "log.txt")
+        log.write(
+            f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
+            f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
+            f"steps={state.step}->{sim.steps}"
+        )
+        if not resume and restarted:
+            log.write("the folder held a start interrupted before its first checkpoint; "
+                      "started again")  # fmt: skip
+        for warning in sim.warnings:
+            log.write(f"warning: {warning}")
+            if warn is not None:
+                warn(warning)
+        context = RunContext(folder, stepper, case_toml, resume, log.write)
+        first_step = state.step
+        started = clock.perf_counter()
+        last_report = started
+        writers: list[tuple[WriterEntry, Writer]] = []
+        named: dict[str, Writer] = {}
+        try:
+            for name, entry in run_writers(case.output.writers):
+                named[name] = entry.open(context)
+                writers.append((entry, named[name]))
+            if not resume:
+                _write_due(
+                    writers, stepper, log.write, folder
+                )  # step 0: the first frame and checkpoint
+            pace = _Pace()
+            with _StopFlag(request) as stop:
+                while state.step < sim.steps:
+                    # Up to the next step at which a writer is due, in slices of about
+                    # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
+                    boundary = min(writer.next_due(state.step) for _, writer in writers)
+                    if boundary <= state.step:
+                        raise RuntimeError(
+                            f"a writer is due again at step {boundary} (now {state.step})"
+                        )
+                    steps = min(boundary - state.step, pace.steps)
+                    snapshot = stepper.snapshot() if stepper.can_stop_mid_step else None
+                    pace.start()
+                    try:
+                        stepper.advance(steps)
+                    except StopRequested:
+                        stepper.rewind(snapshot)  # to the slice's start: a completed step
+                    else:
+                        pace.stop(steps)
+                        _write_due(writers, stepper, log.write, folder)
+                    if stop.raised:
+                        assert_finite(state, sim)
+                        for _, writer in writers:
+                            writer.save()
+                        log.write(f"interrupted at step {state.step}; checkpoint written")
+                        raise Interrupted(
+                            f"interrupted at step {state.step}; checkpoint written to "
+                            f"{folder / 'checkpoint.h5'}; continue with --resume"
+                        )
+                    now = clock.perf_counter()
+                    if progress is not None and now - last_report > 0.1:
+                        progress(state.step - first_step, sim.steps - first_step)
+                        last_report = now
+        except SimulationDiverged as exc:
+            log.write(str(exc))
+            raise
+        except OSError:
+            # Closing an HDF5 file whose write failed writes again (and can crash): the
+            # files stay open, and the command ends without closing them (cli.py).
+            writers = []
+            raise
+        finally:
+            frames = named["trajectory"].frame_count if writers and "trajectory" in named else 0
+            _close_writers(writers)
+        elapsed = clock.perf_counter() - started
+        if progress is not None:
+            progress(sim.steps - first_step, sim.steps - first_step)
+        summary = RunSummary(
+            folder=folder,
+            particles=state.count,
+            first_step=first_step,
+            last_step=state.step,
+            dt=sim.dt,
+            wall_seconds=elapsed,
+            frames=frames,
+        )
+        log.write(summary.line())
+        log.close()
+        return summary

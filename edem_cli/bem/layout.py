@@ -33,7 +33,7 @@ from scipy.spatial import cKDTree
 from edem_cli.kernels.bisection import refine as bisect_mesh
 from edem_cli.kernels.near_field import gauss_points
 from edem_cli.kernels.quaternion import rotation_matrices
-from edem_cli.mesh import ShapeMesh, shape_mesh
+from edem_cli.mesh import ShapeMesh, shape_mesh, target_patch_count
 from edem_cli.mesh.geometry import (
     ellipsoid_mean_curvature,
     flat_areas,
@@ -89,6 +89,20 @@ def participants(semi_axes, charge, permittivity, medium_permittivity):
     point = np.flatnonzero(sphere & (kt == 1.0) & (charge != 0.0))
     meshed = np.flatnonzero(((kt != 1.0) | (charge != 0.0)) & ~(sphere & (kt == 1.0)))
     return meshed, point
+
+
+def coarse_patch_count(semi_axes, charge, permittivity, medium_permittivity, per_unit_sphere):
+    """Patches of all meshed bodies before local refinement, without meshing: each distinct
+    normalised shape's mesh.target_patch_count times its bodies."""
+    meshed, _ = participants(semi_axes, charge, permittivity, medium_permittivity)
+    if not meshed.size:
+        return 0
+    shapes, count = np.unique(
+        semi_axes[meshed] / semi_axes[meshed].min(axis=1, keepdims=True),
+        axis=0,
+        return_counts=True,
+    )
+    return int(sum(n * target_patch_count(s, per_unit_sphere) for s, n in zip(shapes, count)))
 
 
 def classify_bodies(

@@ -21,6 +21,10 @@ from edem_cli.config.models import RUN_NAME_PATTERN, Case
 from edem_cli.errors import CaseError
 
 MAX_REPORTED_ERRORS = 6
+MAX_NESTING = 20
+"""Deepest nesting of tables and arrays a case may have (a real case needs 4)."""
+MAX_SHOWN_VALUE = 120
+"""Characters of an offending value an error message shows (longer ones are cut)."""
 ALTERNATIVE_KEYS = {
     "steps": "duration",
     "duration": "steps",
@@ -31,15 +35,36 @@ ALTERNATIVE_KEYS = {
 `--set time.steps=500` works on a case that gives time.duration."""
 
 
+def _nesting(value: Any, depth: int = 0) -> int:
+    """How deep tables and arrays nest in `value` (stops counting past MAX_NESTING)."""
+    if depth > MAX_NESTING or not isinstance(value, dict | list):
+        return depth
+    items = value.values() if isinstance(value, dict) else value
+    return max((_nesting(item, depth + 1) for item in items), default=depth + 1)
+
+
 def parse_toml(text: str, source: str) -> dict:
-    """Parse TOML text; a syntax error becomes a CaseError with its line and column."""
+    """Parse TOML text; a syntax error becomes a CaseError with its line and column, and so
+    do nesting deeper than MAX_NESTING and integers beyond Python's digit limit."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise CaseError(
             f"{source}: TOML syntax error: {exc}. Fix the file at that line and "
             "column (see https://toml.io for the syntax)."
         ) from None
+    except RecursionError:
+        data = None
+    except ValueError as exc:  # an integer of thousands of digits
+        raise CaseError(
+            f"{source}: a number cannot be read ({str(exc)[:MAX_SHOWN_VALUE]})"
+        ) from None
+    if data is None or _nesting(data) > MAX_NESTING:
+        raise CaseError(
+            f"{source}: tables and arrays nest more than {MAX_NESTING} deep; a case needs "
+            "at most 4 (for example particle[0].semi_axes)"
+        )
+    return data
 
 
 def read_case_data(path: Path) -> dict:
@@ -57,9 +82,11 @@ def parse_override_value(text: str) -> Any:
     """An override value parsed as TOML (`3`, `1e-15`, `[0, 0, 1]`, `true`, `"x"`); anything
     that is not valid TOML is taken as a bare string (`auto`, `my_run`)."""
     try:
-        return tomllib.loads(f"value = {text}")["value"]
-    except tomllib.TOMLDecodeError:
-        return text
+        return parse_toml(f"value = {text}", "--set")["value"]
+    except CaseError as exc:
+        if "syntax error" in str(exc):
+            return text
+        raise
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:
@@ -172,7 +199,17 @@ def _describe(error: dict, data: dict) -> tuple[str, str]:
         return key, f"{key}: required key is missing"
     if path == () or isinstance(value, dict):
         return key, f"{key}: {message}"
-    return key, f"{key} = {value!r}: {message}"
+    return key, f"{key} = {_abbreviated(value)}: {message}"
+
+
+def _abbreviated(value: Any) -> str:
+    """repr(value), cut to MAX_SHOWN_VALUE characters (a list of a million numbers is
+    named, not echoed)."""
+    text = repr(value)
+    if len(text) <= MAX_SHOWN_VALUE:
+        return text
+    size = f" ({len(value)} entries)" if isinstance(value, list | dict) else ""
+    return text[: MAX_SHOWN_VALUE - 20] + f" ...{size}"
 
 
 def format_validation_error(exc: ValidationError, data: dict, source: str) -> str:

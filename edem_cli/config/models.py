@@ -278,8 +278,9 @@ class Population(Strict):
     charge: ScalarOrDistribution = Constant(distribution="constant", value=0.0)
     """C per particle."""
     velocity: Vector3 = (0.0, 0.0, 0.0)
-    max_attempts: Annotated[int, Field(ge=1)] = 1000
-    """Candidate positions tried per particle before giving up."""
+    max_attempts: Annotated[int, Field(ge=1, le=100_000)] = 1000
+    """Candidate positions tried per particle before giving up (at most 100,000: the
+    placement's work is count times this in the worst case)."""
 
 
 class Interaction(Strict):
@@ -306,6 +307,26 @@ class Wall(Strict):
         return n
 
 
+BYTES_PER_PARTICLE = 2500
+"""Memory of one particle in a run (state, contact list, cells, one frame), for the limit
+message: measured on the README's pour (1,000 particles) and a 64,000-particle lattice."""
+SECONDS_PER_PARTICLE_STEP = 3e-7
+"""Stepping time of one particle for one step on this project's 2-core benchmark machine."""
+BYTES_PER_PATCH = 3000
+"""Memory of one coarse surface patch in the induced-charge solve (layout, near-field
+corrections, GMRES vectors), for the limit message."""
+
+
+class Limits(Strict):
+    """Bounds on a run's size, checked before any work: a case beyond them is refused with an
+    estimate of its cost. Raise them deliberately to run larger systems."""
+
+    particles: Annotated[int, Field(ge=1)] = 2_000_000
+    """Particles of [[particle]] and [[population]] together."""
+    patches: Annotated[int, Field(ge=1)] = 1_000_000
+    """Coarse surface patches of all meshed bodies, before local refinement."""
+
+
 class Domain(Region):
     """The simulation box; periodic axes wrap positions and contacts (minimum image)."""
 
@@ -326,6 +347,7 @@ class Case(Strict):
     wall: list[Wall] = []
     interaction: list[Interaction] = []
     domain: Domain | None = None
+    limits: Limits = Limits()
 
     @field_validator("name")
     @classmethod
@@ -369,6 +391,15 @@ class Case(Strict):
             seen[pair] = index
         if not self.particle and not self.population:
             raise ValueError("the case has no particles: add [[particle]] or [[population]]")
+        count = len(self.particle) + sum(p.count for p in self.population)
+        if count > self.limits.particles:
+            raise ValueError(
+                f"the case has {count:,} particles, more than limits.particles = "
+                f"{self.limits.particles:,}: it would take about "
+                f"{count * BYTES_PER_PARTICLE / 1e9:.3g} GB of memory and "
+                f"{count * SECONDS_PER_PARTICLE_STEP * 1000:.3g} s per 1,000 steps on two "
+                "cores. Lower population.count, or raise limits.particles to run it"
+            )
         if self.domain is not None and any(self.domain.periodic) and self.electrostatics.enabled:
             raise ValueError(
                 "electrostatics in a periodic domain is not supported yet: set "

@@ -7,6 +7,8 @@ from pathlib import Path
 
 from edem_cli.config.load import parse_toml
 from edem_cli.errors import CaseError
+from edem_cli.io.lock import LOCK_FILE, in_use_error
+from edem_cli.io.lock import holder as lock_holder
 from edem_cli.io.writers import run_files
 
 RESUMABLE_KEYS = ("steps", "duration")
@@ -25,9 +27,13 @@ def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
     return keys
 
 
-def check(folder: Path, resume: bool, overwrite: bool) -> None:
+def check(folder: Path, resume: bool, overwrite: bool, locked: bool = False) -> bool:
     """Refuse an existing run unless --resume or --overwrite; refuse --overwrite of a folder
-    holding anything edem did not write; refuse --resume without checkpoint and trajectory."""
+    holding anything edem did not write; refuse --resume without checkpoint and trajectory.
+    A folder of edem's files without a checkpoint is a start killed before its first
+    checkpoint: nothing in it can be resumed, and a plain run starts it again (returns
+    True then). The lock file alone does not count (io/lock.py); a folder whose lock
+    another run holds is refused, unless `locked` (this run holds it)."""
     where = repr(str(folder))
     if resume and overwrite:
         raise CaseError(
@@ -37,6 +43,11 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
     if folder.exists() and not folder.is_dir():
         raise CaseError(f"run folder {where} exists and is not a folder")
     entries = sorted(p.name for p in folder.iterdir()) if folder.is_dir() else []
+    if not locked and LOCK_FILE in entries and (running := lock_holder(folder)) is not None:
+        raise in_use_error(folder, running)
+    entries = [name for name in entries if name != LOCK_FILE]
+    ours = all(name in run_files() for name in entries)
+    unstarted = bool(entries) and ours and "checkpoint.h5" not in entries
     if resume:
         missing = [name for name in ("checkpoint.h5", "trajectory.h5") if name not in entries]
         if missing:
@@ -44,12 +55,14 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
                 f"--resume: {where} has no {' or '.join(missing)} to resume from; "
                 "run without --resume to start the run"
             )
+    elif unstarted and not overwrite:
+        return True
     elif entries and not overwrite:
         raise CaseError(
             f"run folder {where} already exists; add --resume to continue it, "
             "--overwrite to replace it, or choose another folder with --out"
         )
-    elif entries:
+    elif entries and not ours:
         foreign = [name for name in entries if name not in run_files()]
         if foreign:
             raise CaseError(
@@ -57,6 +70,7 @@ def check(folder: Path, resume: bool, overwrite: bool) -> None:
                 f"({', '.join(foreign[:5])}); refusing to delete them. Choose "
                 "another folder with --out."
             )
+    return False
 
 
 def clear(folder: Path) -> None:
@@ -86,7 +100,8 @@ def resumable_checkpoint(folder: Path, case_toml: str):
     path = folder / "checkpoint.h5"
     try:
         checkpoint = read_checkpoint(path)
-    except (OSError, ValueError, KeyError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+        # RuntimeError: HDF5's reports of damaged internal structures.
         raise CaseError(
             f"--resume: {str(path)!r} cannot be read as an edem checkpoint "
             f"({exc}); it may be damaged. Start again with --overwrite."
@@ -102,14 +117,45 @@ def resumable_checkpoint(folder: Path, case_toml: str):
             f"{', '.join(changed)}; only time.steps or time.duration may change. "
             "Start a new run (another --out, or --overwrite) for a changed case."
         )
+    trajectory = folder / "trajectory.h5"
     try:
-        frame_count(folder)
-    except (OSError, KeyError) as exc:
+        every = int(parse_toml(case_toml, "case")["time"]["output_every"])
+        check_trajectory(trajectory, checkpoint.state.step, every)
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        reason = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
         raise CaseError(
-            f"--resume: {str(folder / 'trajectory.h5')!r} cannot be read as an edem "
-            f"trajectory ({exc}); start again with --overwrite."
+            f"--resume: {str(trajectory)!r} does not fit the checkpoint at step "
+            f"{checkpoint.state.step} ({reason}); start again with --overwrite."
         ) from None
     return checkpoint
+
+
+def check_trajectory(path: Path, step: int, every: int) -> None:
+    """ValueError (or OSError) unless the trajectory holds, readably, exactly the frames a
+    run checkpointed at `step` has written: steps 0, every, 2 every, ... up to `step`, in
+    that order, every per-frame dataset that long (frames after them are dropped on resume,
+    io/writers.kept_on_resume)."""
+    import h5py
+    import numpy as np
+
+    from edem_cli.io.trajectory import per_frame_datasets
+
+    with h5py.File(path, "r") as file:
+        steps = file["frames/step"][()]
+        expected = np.arange(0, step + 1, every)
+        have = steps[: len(expected)]
+        if len(have) < len(expected) or not np.array_equal(have, expected):
+            shown = ", ".join(str(s) for s in have[:8]) + (" ..." if len(have) > 8 else "")
+            raise ValueError(
+                f"its frames are at steps [{shown}], not every {every} steps from 0 to "
+                f"{expected[-1]}"
+            )
+        for dataset in per_frame_datasets(file):
+            if dataset.shape[0] < len(expected):
+                raise ValueError(
+                    f"{dataset.name} has {dataset.shape[0]} frames, not {len(expected)}"
+                )
+            dataset[len(expected) - 1]  # the last kept frame reads back
 
 
 def frame_count(folder: Path) -> int:

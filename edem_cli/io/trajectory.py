@@ -21,6 +21,7 @@ force_tangential (K, 3), sliding (K,) bool}, the records of stages/contact_recor
 
 from __future__ import annotations
 
+import errno
 from pathlib import Path
 
 import h5py
@@ -63,6 +64,22 @@ def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
     return values
 
 
+def _open(path: Path, mode: str) -> h5py.File:
+    """h5py.File(path, mode); a file that another program holds open (HDF5 locks files
+    against writers) is an OSError that says so and names the file."""
+    try:
+        return h5py.File(path, mode)
+    except OSError as exc:
+        if "unable to lock file" not in str(exc):
+            raise
+        raise OSError(
+            errno.EAGAIN,
+            "the trajectory is open in another program (HDF5 locks it against writers); "
+            "close it there",
+            str(path),
+        ) from None
+
+
 def per_frame_datasets(file: h5py.File):
     """The datasets of an open trajectory with one entry per frame (along axis 0)."""
     frames = file["frames"]
@@ -100,7 +117,7 @@ class TrajectoryWriter:
         """A new, empty trajectory for the particles of `state`; `surface` (see the module
         docstring) adds the surface-charge datasets, `contacts` (ContactRecords, of any
         length: it gives the datasets' types) the contact records."""
-        file = h5py.File(path, "w")
+        file = _open(path, "w")
         file.attrs.update(
             {
                 "format": FORMAT,
@@ -164,7 +181,7 @@ class TrajectoryWriter:
     ) -> TrajectoryWriter:
         """Reopen for a resumed run: keep frames up to `keep_through_step`, except an
         off-cadence final frame at that step (an uninterrupted run would not have it)."""
-        file = h5py.File(path, "r+")
+        file = _open(path, "r+")
         steps = file["frames/step"][:]
         keep = kept_on_resume(steps, keep_through_step, output_every)
         count = int(np.count_nonzero(keep))

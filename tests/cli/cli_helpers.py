@@ -383,9 +383,13 @@ def tree(root: Path) -> dict[str, bytes | None]:
 
 def snapshot(root: Path) -> dict[str, tuple[bytes, int] | None]:
     """Every path under `root` -> (file bytes, mtime in ns), None for folders: equal
-    snapshots mean nothing was created, deleted, rewritten or touched."""
+    snapshots mean nothing was created, deleted, rewritten or touched. A run folder's lock
+    file is left out: every `edem run` on the folder takes the lock and writes its pid into
+    it before it reads the folder (a refused --resume too); it is not output."""
     out: dict[str, tuple[bytes, int] | None] = {}
     for path in sorted(root.rglob("*")):
+        if path.name == "edem.lock":
+            continue
         key = path.relative_to(root).as_posix()
         out[key] = None if path.is_dir() else (path.read_bytes(), path.stat().st_mtime_ns)
     return out

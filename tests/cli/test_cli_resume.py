@@ -100,6 +100,44 @@ def _damage_checkpoint(work):
     (work / RUN / "checkpoint.h5").write_bytes(b"not a checkpoint\n")
 
 
+def _edit_checkpoint(edit):
+    def prepare(work):
+        with h5py.File(work / RUN / "checkpoint.h5", "r+") as file:
+            edit(file)
+
+    return prepare
+
+
+def _shorten_positions(file):
+    position = file["state/position"][()]
+    del file["state/position"]
+    file.create_dataset("state/position", data=position[:-1])
+
+
+def _zero_the_middle(work):
+    """4 KiB of zeros in the middle of the checkpoint, as a bad disk sector would leave."""
+    path = work / RUN / "checkpoint.h5"
+    data = bytearray(path.read_bytes())
+    middle = len(data) // 2
+    data[middle : middle + 4096] = bytes(min(4096, len(data) - middle))
+    path.write_bytes(bytes(data))
+
+
+def _disorder_frames(work):
+    with h5py.File(work / RUN / "trajectory.h5", "r+") as file:
+        steps = file["frames/step"]
+        steps[0], steps[1] = steps[1], steps[0]
+
+
+DAMAGED = {
+    "no-velocity": _edit_checkpoint(lambda f: f.__delitem__("state/velocity")),
+    "no-history": _edit_checkpoint(lambda f: f.__delitem__("contacts/history")),
+    "short-positions": _edit_checkpoint(_shorten_positions),
+    "zeroed-middle": _zero_the_middle,
+    "frames-out-of-order": _disorder_frames,
+}
+"""Damage done to a finished run before `--resume` (issue: each crashed or resumed wrongly)."""
+
 REFUSALS = {
     "changed-physics": Scenario(
         (*RESUME, "--set", "time.steps=40", "--set", "field.gravity=[0, 0, -1]")
@@ -113,6 +151,10 @@ REFUSALS = {
     "no-trajectory": Scenario(
         (*RESUME, "--set", "time.steps=40"), prepare=_delete("trajectory.h5")
     ),
+    **{
+        f"damaged-{name}": Scenario((*RESUME, "--set", "time.steps=40"), prepare=prepare)
+        for name, prepare in DAMAGED.items()
+    },
 }
 
 
@@ -148,6 +190,15 @@ def test_resume_of_a_finished_run_changes_nothing(refusals):
 def test_resume_from_a_damaged_checkpoint_is_bad_input(refusals):
     outcome = refusals["damaged-checkpoint"]
     assert_bad_input(outcome.result, "checkpoint.h5")
+    assert_unchanged(outcome.before, snapshot(outcome.work))
+
+
+@pytest.mark.parametrize("damage", list(DAMAGED))
+def test_resume_of_a_damaged_run_is_bad_input_naming_the_damage(refusals, damage):
+    """A missing dataset, N - 1 rows, zeroed bytes (the checksum) or frames out of order:
+    refused before anything is written, with --overwrite as the way out."""
+    outcome = refusals[f"damaged-{damage}"]
+    assert_bad_input(outcome.result, "--overwrite")
     assert_unchanged(outcome.before, snapshot(outcome.work))
 
 
