@@ -308,13 +308,15 @@ class Wall(Strict):
 
 
 BYTES_PER_PARTICLE = 2500
-"""Memory of one particle in a run (state, contact list, cells, one frame), for the limit
-message: measured on the README's pour (1,000 particles) and a 64,000-particle lattice."""
+"""Memory of one particle in a run, for the limit message (an estimate: the state's 35
+numbers, a contact list of about six candidate pairs of some 145 bytes each, the stages'
+per-particle arrays and cells, and the temporaries of a list rebuild)."""
 SECONDS_PER_PARTICLE_STEP = 3e-7
-"""Stepping time of one particle for one step on this project's 2-core benchmark machine."""
+"""Stepping time of one particle for one step, for the limit message: the README's pour
+(1,000 ellipsoids) steps at about 0.25 us per particle-step on two cores."""
 BYTES_PER_PATCH = 3000
-"""Memory of one coarse surface patch in the induced-charge solve (layout, near-field
-corrections, GMRES vectors), for the limit message."""
+"""Memory of one coarse surface patch in the induced-charge solve, for the limit message (an
+estimate: layout, near-field corrections and GMRES vectors)."""
 
 
 class Limits(Strict):
