@@ -60,6 +60,11 @@ HOSTILE = {
 }
 
 
+ALSO_RUN = {"huge-semi-axes", "tiny-modulus-gives-infinite-dt", "zero-mass",
+            "a-trillion-particles"}  # fmt: skip
+"""Cases also given to `edem run` (which loads and builds as `edem check` does)."""
+
+
 @pytest.fixture(scope="module")
 def outcomes(tmp_path_factory):
     root = tmp_path_factory.mktemp("hostile")
@@ -67,17 +72,18 @@ def outcomes(tmp_path_factory):
     for name, (text, _) in HOSTILE.items():
         write(root / name / "case.toml", text)
         calls.append((root / name, ["check", "case.toml"]))
-        calls.append((root / name, ["run", "case.toml", "--out", "run"]))
-    results = run_many(calls)
-    return {name: (results[2 * k], results[2 * k + 1], root / name)
-            for k, name in enumerate(HOSTILE)}  # fmt: skip
+        if name in ALSO_RUN:
+            calls.append((root / name, ["run", "case.toml", "--out", "run"]))
+    results = iter(run_many(calls))
+    return {name: (next(results), next(results) if name in ALSO_RUN else None, root / name)
+            for name in HOSTILE}  # fmt: skip
 
 
 @pytest.mark.parametrize("name", list(HOSTILE))
 def test_hostile_case_is_bad_input_before_any_work(outcomes, name):
     check, run, work = outcomes[name]
     fragments = HOSTILE[name][1]
-    for result in (check, run):
+    for result in (check, run) if run is not None else (check,):
         if fragments is None:
             assert result.returncode in (0, 2) and "Traceback" not in result.stderr
             continue

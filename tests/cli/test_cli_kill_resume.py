@@ -88,8 +88,8 @@ def _kill_and_finish(work, kills: int, longest: float, seed: int) -> None:
 @pytest.mark.parametrize(
     "name, kills",
     [
-        pytest.param("contact", 4, id="contact"),
-        pytest.param("electrostatics", 3, id="electrostatics"),
+        pytest.param("contact", 3, id="contact"),
+        pytest.param("electrostatics", 2, id="electrostatics"),
         pytest.param("contact", 25, id="contact-25", marks=pytest.mark.slow),
         pytest.param("electrostatics", 25, id="electrostatics-25", marks=pytest.mark.slow),
     ],

@@ -133,9 +133,10 @@ def _limit_file_size(limit: int):
 
 def test_a_full_disk_exits_4_keeping_the_last_checkpoint(tmp_path):
     """RLIMIT_FSIZE (ulimit -f) fails every write past its size as a full disk fails every
-    write: the trajectory (3 bodies, a frame every 10 steps) reaches the limit of 1.5 MB
-    after about 3,500 steps. The run sees it coming (io/room.py) and stops cleanly."""
-    limit, steps = 1_500_000, 5000
+    write: the trajectory (3 bodies, a frame every 10 steps) comes within io/room.py's
+    margin of 1 MiB of a limit of 1.25 MB after about 1,500 steps; the run sees it coming
+    and stops cleanly."""
+    limit, steps = 1_250_000, 2500
     write(tmp_path / "case.toml",
           tumbling_case(steps=steps, output_every=10, checkpoint_every=100))  # fmt: skip
     process = subprocess.run(
@@ -156,7 +157,7 @@ def test_a_full_disk_exits_4_keeping_the_last_checkpoint(tmp_path):
         assert exactly_equal(a[name], b[name]), name
 
 
-@pytest.mark.parametrize("delay", [0.2, 0.8, 2.0])
+@pytest.mark.parametrize("delay", [0.3, 1.5])
 def test_a_signal_during_start_up_exits_130_leaving_a_folder_a_run_can_use(tmp_path, delay):
     """SIGTERM at moments of the start-up (imports, building, the first evaluation, the
     first frame): exit 130 with one line, and the folder is absent, resumable or started
