@@ -1,3 +1,3 @@
-from edem_cli.cli import main
+from edem_cli.entry import main
 
 main()

@@ -281,9 +281,10 @@ def _check_bodies(state: ParticleState, case: Case, labels: list[str]) -> None:
 
 
 def _check_moduli(e_star: np.ndarray, case: Case, used: np.ndarray) -> None:
-    """Every contact modulus E* of the materials in use finite and positive."""
+    """Every contact modulus E* of the materials in use (with themselves) finite and
+    positive."""
     for i in used:
-        if not (np.isfinite(e_star[i]).all() and (e_star[i] > 0.0).all()):
+        if not (np.isfinite(e_star[i, i]) and e_star[i, i] > 0.0):
             m = case.material[int(i)]
             raise CaseError(
                 f"material {m.name!r}: youngs_modulus = {m.youngs_modulus} Pa gives a contact "

@@ -7,7 +7,6 @@ h5py, pydantic) are imported inside the commands so that `edem --help` answers a
 from __future__ import annotations
 
 import os
-import signal
 import sys
 from pathlib import Path
 
@@ -112,6 +111,8 @@ def run(
         if isinstance(exc, OutputError):
             # The files of the failed write are still open: closing them, or the clean-up of
             # a normal exit, would write again. Leave at once.
+            # HDF5 objects freed after a failed write would report the failure again.
+            sys.unraisablehook = lambda unraisable: None
             typer.echo(f"error: {exc}", err=True)
             sys.stdout.flush()
             sys.stderr.flush()
@@ -232,19 +233,9 @@ def info(
         _end(exc)
 
 
-def _interrupt(signum, frame) -> None:
-    """Ctrl-C or SIGTERM outside the run's loop: one line, then KeyboardInterrupt, which
-    ends the command with exit code 130 (typer's handling, or main's)."""
-    sys.stderr.write("error: interrupted\n")
-    raise KeyboardInterrupt
-
-
 def main() -> None:
-    """Console-script entry point. Until the run's loop takes the signals over (runner.py,
-    which checkpoints first), Ctrl-C and SIGTERM exit 130 with one line: during start-up,
-    `check` and `validate` alike."""
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, _interrupt)
+    """The command line (the console entry point, edem_cli/entry.py, has set the signal
+    handlers: Ctrl-C and SIGTERM outside the run's loop exit 130 with one line)."""
     try:
         app()
     except KeyboardInterrupt:

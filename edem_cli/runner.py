@@ -8,7 +8,6 @@ last step; checkpoints every `checkpoint_every` steps, at the end and on interru
 from __future__ import annotations
 
 import signal
-import sys
 import time as clock
 from collections.abc import Callable
 from contextlib import ExitStack
@@ -182,8 +181,6 @@ def run(
             return _run(case_path, out, overrides, resume, overwrite, progress, warn)
     except OSError as exc:
         UNCLOSED.append(exc)  # its traceback holds the open files (see _run)
-        # HDF5 objects freed after a failed write report the failure again, once each.
-        sys.unraisablehook = lambda unraisable: None
         raise OutputError(
             f"writing the run folder failed: {os_reason(exc)}. The last complete checkpoint "
             "is kept: free space or fix the permission, then continue with --resume (or, if "

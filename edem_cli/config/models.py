@@ -312,8 +312,8 @@ BYTES_PER_PARTICLE = 2500
 numbers, a contact list of about six candidate pairs of some 145 bytes each, the stages'
 per-particle arrays and cells, and the temporaries of a list rebuild)."""
 SECONDS_PER_PARTICLE_STEP = 3e-7
-"""Stepping time of one particle for one step, for the limit message: the README's pour
-(1,000 ellipsoids) steps at about 0.25 us per particle-step on two cores."""
+"""Stepping time of one particle for one step, for the limit message: configs/pour.toml
+(1,000 ellipsoids) stepped 492,863 steps in 125 s on two cores, 0.25 us per particle-step."""
 BYTES_PER_PATCH = 3000
 """Memory of one coarse surface patch in the induced-charge solve, for the limit message (an
 estimate: layout, near-field corrections and GMRES vectors)."""

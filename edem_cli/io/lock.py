@@ -43,6 +43,19 @@ def holder(folder: Path) -> str | None:
         return None
 
 
+def _lock_soon(handle, tries: int = 5) -> None:
+    """The exclusive lock, tried a few times over a few tens of ms: holder()'s brief shared
+    probe of another starting run must not be taken for a running one."""
+    for attempt in range(tries):
+        try:
+            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            return
+        except BlockingIOError:
+            if attempt == tries - 1:
+                raise
+            time.sleep(0.01 * (attempt + 1))
+
+
 class RunLock:
     """The held lock of one run folder; release() (or process exit) frees it."""
 
@@ -63,7 +76,7 @@ class RunLock:
                 "another folder with --out"
             ) from None
         try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            _lock_soon(handle)
         except BlockingIOError:
             handle.seek(0)
             text = handle.read().strip() or "an unknown process"

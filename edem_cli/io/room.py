@@ -42,7 +42,7 @@ def check_room(folder: Path, frame_bytes: int, checkpoint_bytes: int) -> None:
         return
     trajectory = folder / "trajectory.h5"
     written = trajectory.stat().st_size if trajectory.exists() else 0
-    if written + frame > limit or checkpoint > limit:
+    if written + frame > limit or checkpoint_bytes + MARGIN > limit:
         raise OutputError(
             f"the file-size limit ({_size(limit)}, ulimit -f) is nearly reached "
             f"(trajectory.h5 is {_size(written)}): the run stopped before writing the next "

@@ -47,7 +47,9 @@ def check(folder: Path, resume: bool, overwrite: bool, locked: bool = False) -> 
         raise in_use_error(folder, running)
     entries = [name for name in entries if name != LOCK_FILE]
     ours = all(name in run_files() for name in entries)
-    unstarted = bool(entries) and ours and "checkpoint.h5" not in entries
+    unstarted = (
+        bool(entries) and ours and "checkpoint.h5" not in entries and _at_most_one_frame(folder)
+    )
     if resume:
         missing = [name for name in ("checkpoint.h5", "trajectory.h5") if name not in entries]
         if missing:
@@ -71,6 +73,19 @@ def check(folder: Path, resume: bool, overwrite: bool, locked: bool = False) -> 
                 "another folder with --out."
             )
     return False
+
+
+def _at_most_one_frame(folder: Path) -> bool:
+    """Whether the folder's trajectory is absent, unreadable or holds at most the step-0
+    frame: what a start killed before its first checkpoint leaves (a run whose checkpoint
+    was deleted has more, and is not started again over)."""
+    import h5py
+
+    try:
+        with h5py.File(folder / "trajectory.h5", "r") as file:
+            return file["frames/step"].shape[0] <= 1
+    except (OSError, KeyError, RuntimeError):
+        return True
 
 
 def clear(folder: Path) -> None:
@@ -100,7 +115,7 @@ def resumable_checkpoint(folder: Path, case_toml: str):
     path = folder / "checkpoint.h5"
     try:
         checkpoint = read_checkpoint(path)
-    except (OSError, ValueError, KeyError, TypeError, RuntimeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, IndexError, RuntimeError) as exc:
         # RuntimeError: HDF5's reports of damaged internal structures.
         raise CaseError(
             f"--resume: {str(path)!r} cannot be read as an edem checkpoint "
@@ -138,7 +153,7 @@ def check_trajectory(path: Path, step: int, every: int) -> None:
     import h5py
     import numpy as np
 
-    from edem_cli.io.trajectory import per_frame_datasets
+    from edem_cli.io.trajectory import CONTACT_FIELDS, per_frame_datasets
 
     with h5py.File(path, "r") as file:
         steps = file["frames/step"][()]
@@ -156,6 +171,13 @@ def check_trajectory(path: Path, step: int, every: int) -> None:
                     f"{dataset.name} has {dataset.shape[0]} frames, not {len(expected)}"
                 )
             dataset[len(expected) - 1]  # the last kept frame reads back
+        if "contacts" in file["frames"]:
+            group = file["frames/contacts"]
+            rows = int(group["start"][len(expected) - 1] + group["count"][len(expected) - 1])
+            if any(group[name].shape[0] < rows for name in CONTACT_FIELDS):
+                raise ValueError(
+                    f"frames/contacts holds fewer than the {rows} records of its frames"
+                )
 
 
 def frame_count(folder: Path) -> int:

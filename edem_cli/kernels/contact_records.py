@@ -2,12 +2,14 @@
 
 Read at a frame, never in the step loop: the pair kernel (kernels.contact_pairs) keeps each
 pair's force on its second member and its overlap, the particle pass (kernels.step) each
-wall's force on each particle; the contact geometry (point, normal) is evaluated again here
-from the same positions, orientations and warm starts, so the step loop writes nothing
-more. A record holds, for contact k: the contact point (m), the unit normal n from body i
-to body j (for a wall, into the wall), the overlap (m), the normal force F_n >= 0 (N) and
-the tangential force F_t on body i (N), so that the force on i is -F_n n + F_t
-(kernels/hertz.py), and whether F_t is at the Coulomb limit mu F_n (sliding).
+wall's force on each particle (the one thing the step loop writes for these records, and
+only with [output] contacts); the contact geometry (point, normal) is evaluated again here
+from the same positions and orientations, starting from the level-surface parameters that
+the pair kernel converged and stored. A record holds, for contact k: the contact point (m),
+the unit normal n from body i to body j (for a wall, into the wall), the overlap (m), the
+normal force F_n >= 0 (N) and the tangential force F_t on body i (N), so that the force on
+i is -F_n n + F_t (kernels/hertz.py), and whether F_t is at the Coulomb limit mu F_n
+(sliding).
 """
 
 import numpy as np

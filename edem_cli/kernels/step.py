@@ -145,9 +145,10 @@ def _pass_chunks(
     in second-member order, which start_j (N + 1,) delimits per particle.
     wall_point (W, 3) m, or None when there are no walls (the wall code is then pruned at
     compile time: an argument's `is not None` test is decided by its type); wall_load
-    (N, WALL_FORCES + 3 W), or (0, WALL_FORCES) without walls: scratch for each particle's
-    summed wall force and torque (N, N m), then the force of each wall on it (N), which the
-    contact records of the trajectory read (stages/contact_records.py). driven (N,) bool,
+    (N, WALL_FORCES) or, with [output] contacts, (N, WALL_FORCES + 3 W), and (0,
+    WALL_FORCES) without walls: scratch for each particle's summed wall force and torque
+    (N, N m), then the force of each wall on it (N), which the contact records of the
+    trajectory read (stages/contact_records.py). driven (N,) bool,
     or None when no particle is fixed or driven (its code is then pruned, as the walls'
     are): fixed and driven particles, whose inverse mass and inertia are zero, keep their
     velocity and inertial angular velocity (no gravity either).
@@ -175,6 +176,7 @@ def _pass_chunks(
         if wall_point is not None:
             walls = wall_point.shape[0] > 0
             if gather and walls:
+                per_wall = wall_load.shape[1] > WALL_FORCES
                 for n in range(lo, hi):
                     x = (position[n, 0], position[n, 1], position[n, 2])
                     v = (velocity[n, 0], velocity[n, 1], velocity[n, 2])
@@ -210,8 +212,9 @@ def _pass_chunks(
                         )
                         for k in range(HISTORY):
                             wall_history[n, wl, k] = kept[k]
-                        for k in range(3):
-                            wall_load[n, WALL_FORCES + 3 * wl + k] = fw[k]
+                        if per_wall:
+                            for k in range(3):
+                                wall_load[n, WALL_FORCES + 3 * wl + k] = fw[k]
                         f0, f1, f2 = f0 + fw[0], f1 + fw[1], f2 + fw[2]
                         t0, t1, t2 = t0 + tw[0], t1 + tw[1], t2 + tw[2]
                         wall_energy += u

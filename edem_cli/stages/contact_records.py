@@ -37,7 +37,9 @@ class ContactRecords:
 
 
 def contact_records(stepper) -> ContactRecords:
-    """The records of the stepper's last force evaluation (its state's positions)."""
+    """The records of the stepper's last force evaluation (its state's positions); the case
+    must have [output] contacts if it has walls (stages/integrate.py keeps each wall's force
+    only then)."""
     state, sim, stage = stepper.state, stepper.sim, stepper.contact
     contacts, rotation = stepper.contacts, stepper.particles.rotation
     touching = np.flatnonzero(stage.status == OVERLAPPING)
@@ -74,6 +76,8 @@ def contact_records(stepper) -> ContactRecords:
             state.material, sim.friction, tuple(o[:pairs] for o in outputs),
         )  # fmt: skip
     if len(on_walls):
+        if stepper.particles.wall_load.shape[1] == WALL_FORCES:
+            raise RuntimeError("wall contact records need [output] contacts (the per-wall forces)")
         kernels.wall_records(
             on_walls, WALL_FORCES, stepper.particles.wall_load, state.position, rotation,
             state.semi_axes, sim.wall_point, sim.wall_normal, sim.wall_material,

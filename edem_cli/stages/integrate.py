@@ -35,9 +35,10 @@ class ParticlePass:
         self.total_force = state.force_contact + state.force_electric
         self.total_torque = state.torque_contact + state.torque_electric
         walls = len(sim.wall_point)
-        self.wall_load = np.zeros((state.count if walls else 0, kernels.WALL_FORCES + 3 * walls))
-        """Scratch of the pass: each particle's summed wall force (N) and torque (N m), then
-        the force of each wall on it (N)."""
+        per_wall = 3 * walls if sim.case.output.contacts else 0
+        self.wall_load = np.zeros((state.count if walls else 0, kernels.WALL_FORCES + per_wall))
+        """Scratch of the pass: each particle's summed wall force (N) and torque (N m), then,
+        for the trajectory's contact records, the force of each wall on it (N)."""
         self.results = np.zeros((kernels.CHUNKS, kernels.RESULTS))
         self.totals = (0.0, 0.0, 0.0, 0.0)
         """The results of the last pass combined (kernels.step._pass_totals)."""

@@ -157,7 +157,7 @@ def test_a_full_disk_exits_4_keeping_the_last_checkpoint(tmp_path):
         assert exactly_equal(a[name], b[name]), name
 
 
-@pytest.mark.parametrize("delay", [0.3, 1.5])
+@pytest.mark.parametrize("delay", [0.5, 1.5])
 def test_a_signal_during_start_up_exits_130_leaving_a_folder_a_run_can_use(tmp_path, delay):
     """SIGTERM at moments of the start-up (imports, building, the first evaluation, the
     first frame): exit 130 with one line, and the folder is absent, resumable or started

@@ -8,13 +8,20 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from contact_helpers import GLASS, make_case, make_stepper
+from contact_helpers import GLASS, make_case
+from contact_helpers import make_stepper as make_plain_stepper
 
 from edem_cli.stages.contact_records import contact_records
 
 E_STAR_SAME = GLASS["youngs_modulus"] / (2.0 * (1.0 - GLASS["poisson_ratio"] ** 2))
 """E* of two bodies of glass (or a glass body on a glass wall), Pa."""
 FLOOR = {"point": [0.0, 0.0, 0.0], "normal": [0.0, 0.0, 1.0]}
+
+
+def make_stepper(data: dict):
+    """The stepper of a case with [output] contacts (the particle pass then keeps each wall's
+    force, which the records read)."""
+    return make_plain_stepper(dict(data, output={"contacts": True}))
 
 
 def _hertz(r_star: float, delta: float) -> float:
