@@ -2,7 +2,8 @@
 (`--resume` when the folder holds a checkpoint, plain when the kill came before the first
 one): the finished run equals an uninterrupted one bit for bit, frames and checkpoint, for a
 contact case and an electrostatics case (induced charges re-solved every other step,
-surface charges written). The default suite kills each case a few times; `-m slow` many."""
+surface charges written). The default suite kills the contact case three times; `-m slow`
+kills each case 25 times (and the electrostatics case twice)."""
 
 from __future__ import annotations
 
@@ -89,7 +90,7 @@ def _kill_and_finish(work, kills: int, longest: float, seed: int) -> None:
     "name, kills",
     [
         pytest.param("contact", 3, id="contact"),
-        pytest.param("electrostatics", 2, id="electrostatics"),
+        pytest.param("electrostatics", 2, id="electrostatics", marks=pytest.mark.slow),
         pytest.param("contact", 25, id="contact-25", marks=pytest.mark.slow),
         pytest.param("electrostatics", 25, id="electrostatics-25", marks=pytest.mark.slow),
     ],

@@ -12,6 +12,7 @@ import time
 
 import h5py
 import numpy as np
+import pytest
 
 STEPS = 6
 CASE = f"""
@@ -68,6 +69,7 @@ def datasets(path):
     return found
 
 
+@pytest.mark.slow  # a minute or more of induced-charge solves: kept out of CI's 15 minutes
 def test_ctrl_c_mid_solve_stops_within_a_second_and_resumes_bit_for_bit(tmp_path):
     cache = tmp_path / "mesh-cache"
     (tmp_path / "case.toml").write_text(CASE, encoding="utf-8")
