@@ -12,6 +12,13 @@ command line's exit codes (README, "Exit codes").
 EXIT_DONE = 0
 
 
+def first_line(exc: BaseException, limit: int = 300) -> str:
+    """An exception in one line for a message: its first line (HDF5 appends its error
+    stack below), cut to `limit` characters, or its type's name when it has no text."""
+    text = str(exc)
+    return text.splitlines()[0][:limit] if text.strip() else type(exc).__name__
+
+
 class EdemError(Exception):
     """An error that ends a command with `exit_code` and a one-paragraph message."""
 

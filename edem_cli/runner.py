@@ -19,7 +19,7 @@ import numpy as np
 
 from edem_cli import __version__
 from edem_cli.config.load import case_to_toml, load_case
-from edem_cli.errors import CaseError, Interrupted, OutputError, SimulationDiverged
+from edem_cli.errors import CaseError, Interrupted, OutputError, SimulationDiverged, first_line
 from edem_cli.io import run_folder
 from edem_cli.io.lock import RunLock
 from edem_cli.io.room import check_room
@@ -195,8 +195,7 @@ command line ends the process without that (os._exit, cli.py)."""
 
 def os_reason(exc: OSError) -> str:
     """An OSError in one line: its reason and file, without HDF5's error stack."""
-    text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-    reason = exc.strerror or text
+    reason = exc.strerror or first_line(exc)
     return f"{reason} ({exc.filename})" if exc.filename else reason
 
 

@@ -82,11 +82,12 @@ def parse_override_value(text: str) -> Any:
     """An override value parsed as TOML (`3`, `1e-15`, `[0, 0, 1]`, `true`, `"x"`); anything
     that is not valid TOML is taken as a bare string (`auto`, `my_run`)."""
     try:
-        return parse_toml(f"value = {text}", "--set")["value"]
-    except CaseError as exc:
-        if "syntax error" in str(exc):
-            return text
-        raise
+        tomllib.loads(f"value = {text}")
+    except tomllib.TOMLDecodeError:
+        return text
+    except (RecursionError, ValueError):
+        pass  # valid syntax that parse_toml refuses with its own message
+    return parse_toml(f"value = {text}", "--set")["value"]
 
 
 def apply_overrides(data: dict, overrides: list[str]) -> dict:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from edem_cli.config.load import parse_toml
-from edem_cli.errors import CaseError
+from edem_cli.errors import CaseError, first_line
 from edem_cli.io.lock import LOCK_FILE, in_use_error
 from edem_cli.io.lock import holder as lock_holder
 from edem_cli.io.writers import run_files
@@ -137,7 +137,7 @@ def resumable_checkpoint(folder: Path, case_toml: str):
         every = int(parse_toml(case_toml, "case")["time"]["output_every"])
         check_trajectory(trajectory, checkpoint.state.step, every)
     except (OSError, KeyError, ValueError, RuntimeError) as exc:
-        reason = str(exc).splitlines()[0][:300] if str(exc) else type(exc).__name__
+        reason = first_line(exc)
         raise CaseError(
             f"--resume: {str(trajectory)!r} does not fit the checkpoint at step "
             f"{checkpoint.state.step} ({reason}); start again with --overwrite."

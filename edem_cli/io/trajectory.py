@@ -50,9 +50,18 @@ VECTOR_FIELDS = (
     "torque_contact",
     "torque_electric",
 )
-CONTACT_FIELDS = ("particles", "wall", "point", "normal", "overlap", "force_normal",
-                  "force_tangential", "sliding")  # fmt: skip
-"""The record datasets of frames/contacts: the arrays of stages.contact_records.ContactRecords."""
+CONTACT_FIELDS = {
+    "particles": ((2,), np.int64),
+    "wall": ((), np.int64),
+    "point": ((3,), np.float64),
+    "normal": ((3,), np.float64),
+    "overlap": ((), np.float64),
+    "force_normal": ((), np.float64),
+    "force_tangential": ((3,), np.float64),
+    "sliding": ((), np.bool_),
+}
+"""The record datasets of frames/contacts (the arrays of stages.contact_records.
+ContactRecords): trailing shape and type of each."""
 CONTACT_CHUNK = 4096
 """Rows per HDF5 chunk of the frames/contacts record datasets."""
 
@@ -112,11 +121,10 @@ class TrajectoryWriter:
         dt: float,
         case_toml: str,
         surface: dict[str, np.ndarray] | None = None,
-        contacts=None,
+        contacts: bool = False,
     ) -> TrajectoryWriter:
         """A new, empty trajectory for the particles of `state`; `surface` (see the module
-        docstring) adds the surface-charge datasets, `contacts` (ContactRecords, of any
-        length: it gives the datasets' types) the contact records."""
+        docstring) adds the surface-charge datasets, `contacts` the contact records."""
         file = _open(path, "w")
         file.attrs.update(
             {
@@ -158,20 +166,19 @@ class TrajectoryWriter:
                 dtype=np.float64,
                 chunks=(1, max(count, 1)),
             )
-        if contacts is not None:
+        if contacts:
             group = frames.create_group("contacts")
             for name in ("start", "count"):
                 group.create_dataset(
                     name, shape=(0,), maxshape=(None,), dtype=np.int64, chunks=(256,)
                 )
-            for name in CONTACT_FIELDS:
-                value = getattr(contacts, name)
+            for name, (width, dtype) in CONTACT_FIELDS.items():
                 group.create_dataset(
                     name,
-                    shape=(0, *value.shape[1:]),
-                    maxshape=(None, *value.shape[1:]),
-                    dtype=value.dtype,
-                    chunks=(CONTACT_CHUNK, *value.shape[1:]),
+                    shape=(0, *width),
+                    maxshape=(None, *width),
+                    dtype=dtype,
+                    chunks=(CONTACT_CHUNK, *width),
                 )
         return cls(file)
 
@@ -238,7 +245,7 @@ class TrajectoryWriter:
             self.frames["surface_charge"][t] = surface_charge
         if contacts is not None and "contacts" in self.frames:
             group = self.frames["contacts"]
-            first = int(group["start"][t - 1] + group["count"][t - 1]) if t else 0
+            first = group["wall"].shape[0]  # the records of the frames before
             self._resize_contacts(first + contacts.count)
             if contacts.count:
                 for name in CONTACT_FIELDS:

@@ -124,7 +124,7 @@ class TrajectoryOutput(Cadence):
                 sim.dt,
                 context.case_toml,
                 stepper.electrostatics.surface(),
-                self.contacts(stepper) if self.contacts else None,
+                contacts=self.contacts is not None,
             )
 
     @property
