@@ -244,6 +244,25 @@ def pair_table(case: Case, key: str, convert) -> np.ndarray:
     return table
 
 
+def _electrostatics_off_warnings(case: Case, state: ParticleState) -> list[str]:
+    """Charges or an external field that act on nothing: with electrostatics disabled,
+    neither exerts any force."""
+    if case.electrostatics.enabled:
+        return []
+    given = []
+    if np.any(state.charge != 0.0):
+        charged = int(np.count_nonzero(state.charge))
+        given.append(f"{charged} particle{' carries' if charged == 1 else 's carry'} charge")
+    if any(component != 0.0 for component in case.field.external):
+        given.append("field.external is set")
+    if not given:
+        return []
+    return [
+        f"{' and '.join(given)}, but electrostatics.enabled = false: no electric force acts "
+        "(set electrostatics.enabled = true to include them)"
+    ]
+
+
 def build(case: Case) -> tuple[ParticleState, Simulation]:
     """The initial state (step 0, forces zero) and the simulation parameters of a case.
     Raises CaseError for populations that do not fit, particles outside the domain, initial
@@ -400,13 +419,14 @@ def _build(case: Case) -> tuple[ParticleState, Simulation]:
     )
     dt = safe_dt if case.time.dt == "auto" else float(case.time.dt)
     _check_time_step(dt, safe_dt, case)
-    warnings = ()
+    warnings = []
     if dt > safe_dt:
-        warnings = (
+        warnings.append(
             f"time.dt = {dt:.4g} s is above the safe time step {safe_dt:.4g} s "
             "(Rayleigh and Hertz contact-time bounds); the run may be inaccurate or "
-            "diverge",
+            "diverge"
         )
+    warnings += _electrostatics_off_warnings(case, state)
     steps = derived.step_count(case.time.steps, case.time.duration, dt)
     sim = Simulation(
         case=case,
@@ -420,7 +440,7 @@ def _build(case: Case) -> tuple[ParticleState, Simulation]:
         normal_model=_normal_law_code(case.contact.normal_model),
         friction_model=FRICTION_LAWS[case.contact.friction_model].code(),
         electric_force_scale=chi**0.4 if chi < 1.0 else 1.0,
-        warnings=warnings,
+        warnings=tuple(warnings),
         gravity=np.asarray(case.field.gravity, float),
         external_field=np.asarray(case.field.external, float),
         wall_point=walls[0],

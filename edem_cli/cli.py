@@ -12,12 +12,35 @@ from pathlib import Path
 
 import typer
 
+from edem_cli.run_export import FORMATS as EXPORT_FORMATS
+
 app = typer.Typer(
     add_completion=False,
     no_args_is_help=True,
     rich_markup_mode=None,
     help="edem: discrete element simulation of charged, polarisable ellipsoids.",
 )
+
+
+def _show_version(value: bool) -> None:
+    if value:
+        from edem_cli import __version__
+
+        typer.echo(f"edem {__version__}")
+        raise typer.Exit()
+
+
+@app.callback()
+def _options(
+    version: bool = typer.Option(
+        False,
+        "--version",
+        callback=_show_version,
+        is_eager=True,
+        help="Print the version and exit.",
+    ),
+) -> None:
+    """edem: discrete element simulation of charged, polarisable ellipsoids."""
 
 
 def _fail(message: str, code: int) -> None:
@@ -70,6 +93,14 @@ class _ProgressBar:
             self.progress.stop()
 
 
+def _kernels_cached() -> bool:
+    """Whether numba's cache holds the step kernel (kernels/step.py): beside the module, or
+    anywhere under NUMBA_CACHE_DIR when that is set."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return any(Path(os.environ["NUMBA_CACHE_DIR"]).glob("**/step.*.nbi"))
+    return any((Path(__file__).parent / "kernels" / "__pycache__").glob("step.*.nbi"))
+
+
 @app.command()
 def run(
     case: Path = typer.Argument(..., help="Case file (TOML)."),
@@ -95,6 +126,12 @@ def run(
     from edem_cli.runner import run as run_case
 
     bar = _ProgressBar() if (sys.stderr.isatty() and not quiet) else None
+    if bar is not None and not _kernels_cached():
+        typer.echo(
+            "compiling the numba kernels: the first run after an install takes a minute or "
+            "more before it steps; later runs load them from the cache",
+            err=True,
+        )
     try:
         summary = run_case(
             case,
@@ -204,33 +241,123 @@ def _validation_folder(out: Path) -> None:
 
 @app.command()
 def check(
-    case: Path = typer.Argument(..., help="Case file (TOML)."),
+    cases: list[Path] = typer.Argument(..., metavar="CASE...", help="Case files (TOML)."),
     set_: list[str] | None = typer.Option(
-        None, "--set", metavar="KEY=VALUE", help="Override a case key (as for run)."
+        None, "--set", metavar="KEY=VALUE", help="Override a case key (as for run), in every case."
     ),
 ) -> None:
-    """Validate a case; print the resolved case and derived quantities. Runs nothing."""
+    """Validate cases; print each resolved case and its derived quantities. Runs nothing.
+    Every file is checked; exit 2 if any is bad."""
     from edem_cli.errors import CaseError
     from edem_cli.report import check_report
 
+    failed = 0
+    for case in cases:
+        try:
+            report = check_report(case, set_ or [])
+        except CaseError as exc:
+            failed += 1
+            typer.echo(f"error: {exc}", err=True)
+            continue
+        typer.echo(f"# {case}\n{report}" if len(cases) > 1 else report)
+    if failed:
+        if len(cases) > 1:
+            typer.echo(f"error: {failed} of {len(cases)} case files are bad", err=True)
+        raise typer.Exit(CaseError.exit_code)
+
+
+@app.command()
+def info(
+    runs: list[Path] = typer.Argument(
+        ..., metavar="RUN...", help="Run folders, trajectory.h5 or checkpoint.h5 files."
+    ),
+) -> None:
+    """Summarise a run (folder, trajectory or checkpoint); several runs give a table, one
+    row each. A running run shows its progress."""
+    from edem_cli.errors import CaseError
+    from edem_cli.run_info import info_report, info_table
+
+    if len(runs) > 1:
+        table, bad = info_table(runs)
+        typer.echo(table)
+        if bad:
+            raise typer.Exit(CaseError.exit_code)
+        return
     try:
-        typer.echo(check_report(case, set_ or []))
+        typer.echo(info_report(runs[0]))
     except CaseError as exc:
         _end(exc)
 
 
 @app.command()
-def info(
-    run_path: Path = typer.Argument(..., metavar="RUN", help="Run folder or trajectory.h5 file."),
+def export(
+    run_path: Path = typer.Argument(..., metavar="RUN", help="Run folder or trajectory.h5."),
+    form: str = typer.Option(
+        "xdmf", "--format", help=f"Output format: {', '.join(EXPORT_FORMATS)}."
+    ),
+    out: Path | None = typer.Option(
+        None, "--out", help="File to write (default: beside the trajectory)."
+    ),
 ) -> None:
-    """Summarise a run folder or trajectory file."""
+    """Write a run for a viewer: xdmf (ParaView: trajectory.xdmf, pointing into the HDF5
+    file) or lammps-dump (OVITO: trajectory.dump, oriented ellipsoids)."""
     from edem_cli.errors import CaseError
-    from edem_cli.report import info_report
+    from edem_cli.run_export import export_run
 
     try:
-        typer.echo(info_report(run_path))
+        typer.echo(f"wrote {export_run(run_path, form, out)}")
     except CaseError as exc:
         _end(exc)
+
+
+@app.command()
+def plot(
+    run_path: Path = typer.Argument(..., metavar="RUN", help="Run folder or trajectory.h5."),
+    out: Path | None = typer.Option(None, "--out", help="Folder for the PNGs (default: RUN)."),
+) -> None:
+    """PNGs against time: energies, contacts and the largest overlap, and the induced-charge
+    solves (with electrostatics)."""
+    from edem_cli.errors import CaseError
+    from edem_cli.plot import plot_run
+
+    try:
+        for path in plot_run(run_path, out):
+            typer.echo(f"wrote {path}")
+    except CaseError as exc:
+        _end(exc)
+
+
+@app.command()
+def render(
+    run_path: Path = typer.Argument(..., metavar="RUN", help="Run folder or trajectory.h5."),
+    frame: int = typer.Option(-1, "--frame", help="Frame index; negative counts from the end."),
+    colour_by: str = typer.Option(
+        "speed",
+        "--color-by",
+        help="speed, height, charge, material, contact_force or angular_speed.",
+    ),
+    view: str = typer.Option("iso", "--view", help="iso, front, side or top."),
+    out: Path | None = typer.Option(
+        None, "--out", help="PNG file or folder (default: RUN/render_<frame>.png)."
+    ),
+) -> None:
+    """A PNG of one frame: the particles as shaded ellipsoids, from a camera that shows the
+    whole system."""
+    from edem_cli.errors import CaseError
+    from edem_cli.render import render_run
+
+    try:
+        typer.echo(f"wrote {render_run(run_path, frame, colour_by, view, out)}")
+    except CaseError as exc:
+        _end(exc)
+
+
+@app.command()
+def schema() -> None:
+    """Print the JSON schema of the case file (for completion and checks in editors)."""
+    from edem_cli.config.schema import case_schema
+
+    typer.echo(case_schema())
 
 
 def main() -> None:

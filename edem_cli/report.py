@@ -1,4 +1,4 @@
-"""Text reports of `edem check` (a case) and `edem info` (a run folder or trajectory)."""
+"""The text report of `edem check`: a case resolved, and its derived quantities."""
 
 from __future__ import annotations
 
@@ -8,8 +8,7 @@ import numpy as np
 
 from edem_cli.build import build
 from edem_cli.config.load import case_to_toml, load_case
-from edem_cli.errors import CaseError
-from edem_cli.io.trajectory import ENERGY_NAMES, FORMAT, VECTOR_FIELDS
+from edem_cli.io.trajectory import ENERGY_NAMES, VECTOR_FIELDS
 
 
 def _range(values: np.ndarray, unit: str) -> str:
@@ -76,7 +75,7 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
     frames = (
         1 + sim.steps // case.time.output_every + (1 if sim.steps % case.time.output_every else 0)
     )
-    per_frame = n * (3 * len(VECTOR_FIELDS) + 4) * 8 + 16 + 8 * len(ENERGY_NAMES)
+    per_frame = n * (3 * len(VECTOR_FIELDS) + 4 + 9) * 8 + 16 + 8 * len(ENERGY_NAMES)
     if case.electrostatics.enabled and case.electrostatics.write_surface_charge:
         per_frame += 8 * _patch_count(case, state)
     state_bytes = sum(a.nbytes for a in state.arrays().values())
@@ -117,46 +116,4 @@ def check_report(case_path: Path, overrides: list[str]) -> str:
             f"{list(case.domain.periodic)}"
         ),
     ]
-    return "\n".join(lines)
-
-
-def info_report(path: Path) -> str:
-    """Summary of a run folder or a trajectory file."""
-    import h5py
-
-    trajectory = path / "trajectory.h5" if path.is_dir() else path
-    if not trajectory.is_file():
-        raise CaseError(
-            f"{str(path)!r} is neither a run folder with a trajectory.h5 nor a trajectory file"
-        )
-    try:
-        file = h5py.File(trajectory, "r")
-    except OSError as exc:
-        raise CaseError(f"{str(trajectory)!r} cannot be read as HDF5: {exc}") from None
-    with file:
-        if file.attrs.get("format") != FORMAT:
-            raise CaseError(f"{str(trajectory)!r} is not an edem trajectory")
-        steps = file["frames/step"][:]
-        times = file["frames/time"][:]
-        n = file["particles/mass"].shape[0]
-        lines = [
-            f"trajectory           {trajectory}",
-            f"format               {FORMAT} v{file.attrs['format_version']}, written by "
-            f"edem {file.attrs['edem_version']}",
-            f"particles            {n} (total mass {file['particles/mass'][:].sum():.4g} kg)",
-            f"time step            {float(file.attrs['dt']):.4g} s",
-            f"frames               {len(steps)}",
-        ]
-        if len(steps):
-            lines.append(
-                f"steps                {steps[0]} .. {steps[-1]} "
-                f"(t = {times[0]:.4g} .. {times[-1]:.4g} s)"
-            )
-            for name in ENERGY_NAMES:
-                values = file[f"frames/energy/{name}"]
-                lines.append(f"energy {name:<21} {values[0]:.6g} -> {values[-1]:.6g} J")
-    checkpoint = trajectory.parent / "checkpoint.h5"
-    if checkpoint.is_file():
-        with h5py.File(checkpoint, "r") as file:
-            lines.append(f"checkpoint           step {int(file.attrs['step'])}")
     return "\n".join(lines)

@@ -25,6 +25,7 @@ from edem_cli.io.lock import RunLock
 from edem_cli.io.room import check_room
 from edem_cli.io.writers import RunContext, TrajectoryOutput, Writer, WriterEntry, run_writers
 from edem_cli.stop import StopRequest, StopRequested
+from edem_cli.thermo_log import ThermoLine
 
 
 @dataclass
@@ -70,20 +71,20 @@ SLICE_SECONDS = 0.2
 """Wall time of one call to Stepper.advance between checks of Ctrl-C and progress."""
 
 
-def _write_due(writers: list, stepper, log: Callable[[str], None], folder: Path) -> None:
+def _write_due(
+    writers: list, stepper, log: Callable[[str], None], folder: Path, thermo: ThermoLine
+) -> None:
     """Every writer due at the current step writes, in order; before a writer that syncs
     (the checkpoint) the state is checked and the writers before it are flushed. At each
-    trajectory frame the log gets the electrostatics' counts since the last frame. Nothing
-    is written unless the disk has room for it (io/room.py)."""
+    trajectory frame the log gets its thermo line. Nothing is written unless the disk has
+    room for it (io/room.py)."""
     from edem_cli.stepper import assert_finite
 
     step = stepper.state.step
     if any(writer.due(step) for _, writer in writers):
         check_room(folder, _frame_bytes(stepper), _checkpoint_bytes(stepper))
     if any(isinstance(writer, TrajectoryOutput) and writer.due(step) for _, writer in writers):
-        report = stepper.electrostatics.frame_report()
-        if report is not None:
-            log(f"step {step}: {report}")
+        log(thermo(stepper))
     for index, (entry, writer) in enumerate(writers):
         if writer.due(step):
             if entry.syncs:
@@ -255,56 +256,68 @@ def _run(
         else:
             contacts = held = None
         request = StopRequest()
-        stepper = Stepper(state, sim, contacts, held, request.check)
-        if not resume:
-            try:
-                with _StopFlag(request):
-                    stepper.evaluate_forces()
-                assert_finite(state, sim)
-            except StopRequested:
-                raise Interrupted("interrupted at step 0, before anything was written") from None
-            except SimulationDiverged as exc:
-                raise CaseError(
-                    f"the initial state cannot be simulated: {exc.detail} at step 0. "
-                    "Start from a state with shallower overlaps (contact."
-                    "allow_initial_overlap accepts overlaps of up to 30% of the "
-                    "smaller semi-axis)."
-                ) from None
-            # Locked before the first byte is written; checked again under the lock.
-            locked.enter_context(RunLock.take(folder))
-            restarted = run_folder.check(folder, resume, overwrite, locked=True)
-            run_folder.clear(folder)  # an earlier run (--overwrite) or an interrupted start
-        (folder / "case.toml").write_text(case_toml, encoding="utf-8")
-        log = RunLog(folder / "log.txt")
-        log.write(
-            f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
-            f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
-            f"steps={state.step}->{sim.steps}"
-        )
-        if not resume and restarted:
-            log.write("the folder held a start interrupted before its first checkpoint; "
-                      "started again")  # fmt: skip
-        for warning in sim.warnings:
-            log.write(f"warning: {warning}")
-            if warn is not None:
-                warn(warning)
-        context = RunContext(folder, stepper, case_toml, resume, log.write)
-        first_step = state.step
-        started = clock.perf_counter()
-        last_report = started
-        writers: list[tuple[WriterEntry, Writer]] = []
-        named: dict[str, Writer] = {}
-        try:
-            for name, entry in run_writers(case.output.writers):
-                named[name] = entry.open(context)
-                writers.append((entry, named[name]))
+        # From here to the end the run's signals only raise the stop request: the files are
+        # written whole, and the loop ends at a checkpoint.
+        with _StopFlag(request) as stop:
+            stepper = Stepper(state, sim, contacts, held, request.check)
             if not resume:
-                _write_due(
-                    writers, stepper, log.write, folder
-                )  # step 0: the first frame and checkpoint
-            pace = _Pace()
-            with _StopFlag(request) as stop:
+                try:
+                    stepper.evaluate_forces()
+                    assert_finite(state, sim)
+                except StopRequested:
+                    raise Interrupted(
+                        "interrupted at step 0, before anything was written"
+                    ) from None
+                except SimulationDiverged as exc:
+                    raise CaseError(
+                        f"the initial state cannot be simulated: {exc.detail} at step 0. "
+                        "Start from a state with shallower overlaps (contact."
+                        "allow_initial_overlap accepts overlaps of up to 30% of the "
+                        "smaller semi-axis)."
+                    ) from None
+                # Locked before the first byte is written; checked again under the lock.
+                locked.enter_context(RunLock.take(folder))
+                restarted = run_folder.check(folder, resume, overwrite, locked=True)
+                run_folder.clear(folder)  # an earlier run (--overwrite) or an interrupted start
+            (folder / "case.toml").write_text(case_toml, encoding="utf-8")
+            log = RunLog(folder / "log.txt")
+            log.write(
+                f"edem {__version__} {'resume' if resume else 'run'} {case_path} "
+                f"name={case.name} particles={state.count} dt={sim.dt:.6g} s "
+                f"steps={state.step}->{sim.steps}"
+            )
+            if not resume and restarted:
+                log.write("the folder held a start interrupted before its first checkpoint; "
+                          "started again")  # fmt: skip
+            for warning in sim.warnings:
+                log.write(f"warning: {warning}")
+                if warn is not None:
+                    warn(warning)
+            context = RunContext(folder, stepper, case_toml, resume, log.write)
+            first_step = state.step
+            thermo = ThermoLine(first_step)
+            started = clock.perf_counter()
+            last_report = started
+            writers: list[tuple[WriterEntry, Writer]] = []
+            named: dict[str, Writer] = {}
+            try:
+                for name, entry in run_writers(case.output.writers):
+                    named[name] = entry.open(context)
+                    writers.append((entry, named[name]))
+                if not resume:
+                    # step 0: the first frame and checkpoint
+                    _write_due(writers, stepper, log.write, folder, thermo)
+                pace = _Pace()
                 while state.step < sim.steps:
+                    if stop.raised:  # during the last slice or the step-0 writes
+                        assert_finite(state, sim)
+                        for _, writer in writers:
+                            writer.save()
+                        log.write(f"interrupted at step {state.step}; checkpoint written")
+                        raise Interrupted(
+                            f"interrupted at step {state.step}; checkpoint written to "
+                            f"{folder / 'checkpoint.h5'}; continue with --resume"
+                        )
                     # Up to the next step at which a writer is due, in slices of about
                     # SLICE_SECONDS so that Ctrl-C and progress stay responsive.
                     boundary = min(writer.next_due(state.step) for _, writer in writers)
@@ -321,43 +334,34 @@ def _run(
                         stepper.rewind(snapshot)  # to the slice's start: a completed step
                     else:
                         pace.stop(steps)
-                        _write_due(writers, stepper, log.write, folder)
-                    if stop.raised:
-                        assert_finite(state, sim)
-                        for _, writer in writers:
-                            writer.save()
-                        log.write(f"interrupted at step {state.step}; checkpoint written")
-                        raise Interrupted(
-                            f"interrupted at step {state.step}; checkpoint written to "
-                            f"{folder / 'checkpoint.h5'}; continue with --resume"
-                        )
+                        _write_due(writers, stepper, log.write, folder, thermo)
                     now = clock.perf_counter()
                     if progress is not None and now - last_report > 0.1:
                         progress(state.step - first_step, sim.steps - first_step)
                         last_report = now
-        except SimulationDiverged as exc:
-            log.write(str(exc))
-            raise
-        except OSError:
-            # Closing an HDF5 file whose write failed writes again (and can crash): the
-            # files stay open, and the command ends without closing them (cli.py).
-            writers = []
-            raise
-        finally:
-            frames = named["trajectory"].frame_count if writers and "trajectory" in named else 0
-            _close_writers(writers)
-        elapsed = clock.perf_counter() - started
-        if progress is not None:
-            progress(sim.steps - first_step, sim.steps - first_step)
-        summary = RunSummary(
-            folder=folder,
-            particles=state.count,
-            first_step=first_step,
-            last_step=state.step,
-            dt=sim.dt,
-            wall_seconds=elapsed,
-            frames=frames,
-        )
-        log.write(summary.line())
-        log.close()
-        return summary
+            except SimulationDiverged as exc:
+                log.write(str(exc))
+                raise
+            except OSError:
+                # Closing an HDF5 file whose write failed writes again (and can crash): the
+                # files stay open, and the command ends without closing them (cli.py).
+                writers = []
+                raise
+            finally:
+                frames = named["trajectory"].frame_count if writers and "trajectory" in named else 0
+                _close_writers(writers)
+            elapsed = clock.perf_counter() - started
+            if progress is not None:
+                progress(sim.steps - first_step, sim.steps - first_step)
+            summary = RunSummary(
+                folder=folder,
+                particles=state.count,
+                first_step=first_step,
+                last_step=state.step,
+                dt=sim.dt,
+                wall_seconds=elapsed,
+                frames=frames,
+            )
+            log.write(summary.line())
+            log.close()
+            return summary

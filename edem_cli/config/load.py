@@ -9,6 +9,7 @@ from __future__ import annotations
 import copy
 import difflib
 import json
+import re
 import tomllib
 import typing
 from pathlib import Path
@@ -194,8 +195,8 @@ def _describe(error: dict, data: dict) -> tuple[str, str]:
     if error["type"] == "extra_forbidden":
         allowed = _allowed_keys(path[:-1])
         close = difflib.get_close_matches(str(path[-1]), allowed, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        return key, f"{key}: unknown key{hint} Allowed keys here: {', '.join(allowed)}"
+        hint = f"; did you mean {close[0]!r}?" if close else "."
+        return key, f"{key}: unknown key{hint} Allowed keys here: {', '.join(allowed)}."
     if error["type"] == "missing":
         return key, f"{key}: required key is missing"
     if path == () or isinstance(value, dict):
@@ -263,6 +264,18 @@ def load_case(path: Path, overrides: list[str] | None = None) -> tuple[Case, dic
     return validate_case(data, str(path)), data
 
 
+SCALAR_ARRAY = re.compile(r"\[\n((?:[ ]+[^\[\]\n]+,\n)+)[ ]*\]")
+"""An array of scalars as tomli_w writes it, one element per line."""
+
+
+def _one_line_arrays(text: str) -> str:
+    """TOML with every array of scalars (a vector, a list of names) on one line."""
+    return SCALAR_ARRAY.sub(
+        lambda m: "[" + ", ".join(e.strip().rstrip(",") for e in m[1].splitlines()) + "]", text
+    )
+
+
 def case_to_toml(case: Case) -> str:
-    """The resolved case (defaults filled in) as TOML; it loads back to an equal Case."""
-    return tomli_w.dumps(case.model_dump(mode="json", exclude_none=True))
+    """The resolved case (defaults filled in) as TOML, vectors on one line; it loads back to
+    an equal Case."""
+    return _one_line_arrays(tomli_w.dumps(case.model_dump(mode="json", exclude_none=True)))

@@ -39,7 +39,9 @@ RelativePermittivity = Annotated[float, Field(ge=1)]
 class Strict(BaseModel):
     """Base: unknown keys rejected, immutable, no NaN or infinity anywhere."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+    model_config = ConfigDict(
+        extra="forbid", frozen=True, allow_inf_nan=False, use_attribute_docstrings=True
+    )
 
 
 class Medium(Strict):
@@ -84,11 +86,20 @@ def _restitution_in_range(e: float) -> float:
 
 
 def _registered(registry):
-    """A str field whose value must be a name of `registry` (edem_cli.registry)."""
-    return Annotated[str, AfterValidator(registry.check)]
+    """A str field whose value must be a name of `registry` (edem_cli.registry); the JSON
+    schema lists the names allowed when it is made."""
+
+    def allowed_names(schema: dict) -> None:
+        schema["enum"] = list(registry.allowed())
+
+    return Annotated[str, AfterValidator(registry.check), Field(json_schema_extra=allowed_names)]
 
 
-Restitution = Annotated[float, AfterValidator(_restitution_in_range)]
+Restitution = Annotated[
+    float,
+    AfterValidator(_restitution_in_range),
+    Field(json_schema_extra={"minimum": SMALLEST_RESTITUTION, "maximum": 1.0}),
+]
 """A coefficient of restitution that the no-tension Hertz law can realise (restitution.py)."""
 
 
@@ -242,7 +253,10 @@ def _number_as_constant(value):
 Distribution = Annotated[
     Constant | Uniform | Normal | LogNormal, Field(discriminator="distribution")
 ]
-ScalarOrDistribution = Annotated[Distribution, BeforeValidator(_number_as_constant)]
+ScalarOrDistribution = Annotated[
+    Distribution,
+    BeforeValidator(_number_as_constant, json_schema_input_type=float | Distribution),
+]
 
 
 class Region(Strict):

@@ -3,6 +3,7 @@ everything before the first byte is written (docs/architecture.md, section 6).""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 from edem_cli.config.load import parse_toml
@@ -13,6 +14,25 @@ from edem_cli.io.writers import run_files
 
 RESUMABLE_KEYS = ("steps", "duration")
 """Keys of [time] that may change on --resume (to extend a run)."""
+VIEWER_FILES = (
+    "energies.png",
+    "contacts.png",
+    "electrostatics.png",
+    "trajectory.dump",
+    "trajectory_shape.h5",
+    "trajectory_surface.h5",
+)
+"""What edem writes into a run folder for viewers besides the writers' files: the pictures
+of `edem plot` (plot.py), `edem export`'s files (run_export.py) and the data of
+trajectory.xdmf that the trajectory does not hold (io/xdmf.py)."""
+RENDER = re.compile(r"render_\d+\.png")
+"""What `edem render` writes into a run folder (render.py): render_<frame>.png."""
+
+
+def written_by_edem(name: str) -> bool:
+    """Whether a run folder's entry is a file edem writes there (a run's writers, the
+    files for viewers, the pictures of edem render)."""
+    return name in run_files() or name in VIEWER_FILES or RENDER.fullmatch(name) is not None
 
 
 def _differences(old: dict, new: dict, prefix: str = "") -> list[str]:
@@ -46,7 +66,7 @@ def check(folder: Path, resume: bool, overwrite: bool, locked: bool = False) -> 
     if not locked and LOCK_FILE in entries and (running := lock_holder(folder)) is not None:
         raise in_use_error(folder, running)
     entries = [name for name in entries if name != LOCK_FILE]
-    ours = all(name in run_files() for name in entries)
+    ours = all(written_by_edem(name) for name in entries)
     unstarted = (
         bool(entries) and ours and "checkpoint.h5" not in entries and _at_most_one_frame(folder)
     )
@@ -65,7 +85,7 @@ def check(folder: Path, resume: bool, overwrite: bool, locked: bool = False) -> 
             "--overwrite to replace it, or choose another folder with --out"
         )
     elif entries and not ours:
-        foreign = [name for name in entries if name not in run_files()]
+        foreign = [name for name in entries if not written_by_edem(name)]
         if foreign:
             raise CaseError(
                 f"--overwrite: {where} holds files that edem did not write "
@@ -79,19 +99,21 @@ def _at_most_one_frame(folder: Path) -> bool:
     """Whether the folder's trajectory is absent, unreadable or holds at most the step-0
     frame: what a start killed before its first checkpoint leaves (a run whose checkpoint
     was deleted has more, and is not started again over)."""
-    import h5py
+    from edem_cli.io.trajectory import open_for_reading, readable_frames
 
     try:
-        with h5py.File(folder / "trajectory.h5", "r") as file:
-            return file["frames/step"].shape[0] <= 1
+        with open_for_reading(folder / "trajectory.h5") as file:
+            return readable_frames(file) <= 1
     except (OSError, KeyError, RuntimeError):
         return True
 
 
 def clear(folder: Path) -> None:
-    """Delete the files of an earlier run (only those: see check)."""
-    for name in run_files():
-        (folder / name).unlink(missing_ok=True)
+    """Delete the files of an earlier run, its pictures included (only those: see check)."""
+    if folder.is_dir():
+        for entry in folder.iterdir():
+            if written_by_edem(entry.name):
+                entry.unlink(missing_ok=True)
 
 
 def _resolved(case_toml: str) -> dict:
@@ -130,7 +152,9 @@ def resumable_checkpoint(folder: Path, case_toml: str):
         raise CaseError(
             f"--resume: the case differs from the checkpointed run in "
             f"{', '.join(changed)}; only time.steps or time.duration may change. "
-            "Start a new run (another --out, or --overwrite) for a changed case."
+            "Start a new run (another --out, or --overwrite) for a changed case, or "
+            f"continue the run as it was from the folder's own case file: edem run "
+            f"{folder / 'case.toml'} --out {folder} --resume."
         )
     trajectory = folder / "trajectory.h5"
     try:
@@ -150,13 +174,17 @@ def check_trajectory(path: Path, step: int, every: int) -> None:
     run checkpointed at `step` has written: steps 0, every, 2 every, ... up to `step`, in
     that order, every per-frame dataset that long (frames after them are dropped on resume,
     io/writers.kept_on_resume)."""
-    import h5py
     import numpy as np
 
-    from edem_cli.io.trajectory import CONTACT_FIELDS, per_frame_datasets
+    from edem_cli.io.trajectory import (
+        CONTACT_FIELDS,
+        open_for_reading,
+        per_frame_datasets,
+        readable_frames,
+    )
 
-    with h5py.File(path, "r") as file:
-        steps = file["frames/step"][()]
+    with open_for_reading(path) as file:
+        steps = file["frames/step"][: readable_frames(file)]
         expected = np.arange(0, step + 1, every)
         have = steps[: len(expected)]
         if len(have) < len(expected) or not np.array_equal(have, expected):
@@ -181,8 +209,8 @@ def check_trajectory(path: Path, step: int, every: int) -> None:
 
 
 def frame_count(folder: Path) -> int:
-    """Frames in the folder's trajectory."""
-    import h5py
+    """Complete frames in the folder's trajectory."""
+    from edem_cli.io.trajectory import open_for_reading, readable_frames
 
-    with h5py.File(folder / "trajectory.h5", "r") as file:
-        return int(file["frames/step"].shape[0])
+    with open_for_reading(folder / "trajectory.h5") as file:
+        return readable_frames(file)

@@ -3,8 +3,11 @@
 Layout (SI units, float64): root attributes format, format_version, edem_version, case_toml,
 dt; particles/{semi_axes, mass, inertia, charge, permittivity, material}; frames/step (T,),
 frames/time (T,), frames/{position, velocity, angular_velocity, force_contact, force_electric,
-torque_contact, torque_electric} (T, N, 3), frames/quaternion (T, N, 4) and
-frames/energy/<name> (T,). Frames grow along T as the run proceeds.
+torque_contact, torque_electric} (T, N, 3), frames/quaternion (T, N, 4), frames/shape
+(T, N, 3, 3) and frames/energy/<name> (T,). Frames grow along T as the run proceeds.
+frames/shape is each particle's shape tensor R(q)^T diag(a, b, c) R(q), m: its eigenvectors
+are the body axes in the inertial frame and its eigenvalues the semi-axes, which is what
+ParaView's Tensor Glyph filter needs to draw the particle as its ellipsoid (io/xdmf.py).
 
 With `[electrostatics] write_surface_charge`, also surface/mesh_<k>/{vertices (V, 3), triangles
 (T_k, 3)}: each distinct shape's mesh in the particle frame, normalised to a smallest semi-axis
@@ -17,11 +20,22 @@ With `[output] contacts`, also frames/contacts/{start, count} (T,): frame t's co
 rows start[t] .. start[t] + count[t] - 1 of frames/contacts/{particles (K, 2) int64,
 wall (K,) int64, point (K, 3), normal (K, 3), overlap (K,), force_normal (K,),
 force_tangential (K, 3), sliding (K,) bool}, the records of stages/contact_records.py.
+
+Reading a running run: the file is written in HDF5's single-writer/multiple-reader (SWMR)
+mode, in the file format of HDF5 1.10, so that readers opening it with `swmr=True` (h5py) see
+a consistent file while frames are added. A frame is complete once its frames/step entry is
+written: the other datasets of the frame are flushed before it, and an entry not yet written
+reads as -1 (the dataset's fill value). readable_frames() counts the complete frames, and
+open_for_reading() opens a trajectory in whatever state it is: running, finished, or left by
+a killed run (which HDF5 opens only for SWMR reading until the run is resumed).
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
+import os
+import time as clock
 from pathlib import Path
 
 import h5py
@@ -29,6 +43,7 @@ import numpy as np
 
 from edem_cli import __version__
 from edem_cli.io.writers import kept_on_resume
+from edem_cli.kernels.quaternion import rotation_matrices
 from edem_cli.state import ParticleState
 
 FORMAT = "edem-trajectory"
@@ -64,20 +79,38 @@ CONTACT_FIELDS = {
 ContactRecords): trailing shape and type of each."""
 CONTACT_CHUNK = 4096
 """Rows per HDF5 chunk of the frames/contacts record datasets."""
+LIBVER = ("v110", "v110")
+"""HDF5 file format of the trajectory: that of HDF5 1.10, the oldest with SWMR (ParaView,
+MATLAB and older h5py builds read it)."""
+UNFINISHED_STEP = -1
+"""frames/step's fill value: the entry of a frame that is not complete yet."""
+UNCLOSED = "file consistency flags"
+"""What HDF5 says of a file whose writer was killed (it opens only for SWMR reading)."""
+READ_ATTEMPTS = 20
+"""Attempts of open_for_reading while a starting run still holds the file locked."""
+
+
+def shape_tensors(quaternion: np.ndarray, semi_axes: np.ndarray) -> np.ndarray:
+    """S = R(q)^T diag(a, b, c) R(q) per particle, (N, 3, 3), m (R maps inertial to body
+    coordinates, docs/physics.md section 1)."""
+    rotation = rotation_matrices(np.ascontiguousarray(quaternion))
+    return np.einsum("nki,nk,nkj->nij", rotation, semi_axes, rotation)
 
 
 def _frame_values(state: ParticleState) -> dict[str, np.ndarray]:
     values = {name: getattr(state, name) for name in VECTOR_FIELDS if name != "angular_velocity"}
     values["angular_velocity"] = state.angular_velocity_inertial()
     values["quaternion"] = state.quaternion
+    values["shape"] = shape_tensors(state.quaternion, state.semi_axes)
     return values
 
 
 def _open(path: Path, mode: str) -> h5py.File:
-    """h5py.File(path, mode); a file that another program holds open (HDF5 locks files
-    against writers) is an OSError that says so and names the file."""
+    """h5py.File(path, mode) for writing, in the LIBVER format; a file that another program
+    holds open (HDF5 locks files against writers) is an OSError that says so and names the
+    file."""
     try:
-        return h5py.File(path, mode)
+        return h5py.File(path, mode, libver=LIBVER)
     except OSError as exc:
         if "unable to lock file" not in str(exc):
             raise
@@ -89,12 +122,61 @@ def _open(path: Path, mode: str) -> h5py.File:
         ) from None
 
 
+def open_for_reading(path: Path) -> h5py.File:
+    """The trajectory opened read-only in SWMR mode: consistent while a run appends to it,
+    and readable after a kill. A run that is creating the file holds it locked for a moment:
+    retried for about a second, then the OSError is raised."""
+    for attempt in range(READ_ATTEMPTS):
+        try:
+            return h5py.File(path, "r", swmr=True)
+        except OSError as exc:
+            if "unable to lock file" not in str(exc) or attempt == READ_ATTEMPTS - 1:
+                raise
+            clock.sleep(0.05)
+    raise AssertionError("unreachable")
+
+
+def readable_frames(file: h5py.File) -> int:
+    """The complete frames of an open trajectory: the longest run of frames from the first
+    whose steps increase (an unfinished frame's step is UNFINISHED_STEP) and that every
+    per-frame dataset holds."""
+    steps = file["frames/step"][()]
+    valid = steps >= 0
+    if len(steps) > 1:
+        valid[1:] &= steps[1:] > steps[:-1]
+    complete = int(np.argmin(valid)) if not valid.all() else len(steps)
+    return min([complete] + [dataset.shape[0] for dataset in per_frame_datasets(file)])
+
+
+def _rewrite_unclosed(path: Path) -> None:
+    """Copy a trajectory left open by a killed run into a new file in its place: HDF5 opens
+    the original only for SWMR reading. The copy is written beside it and moved over it
+    atomically; on failure the original stays."""
+    temporary = path.with_name(path.name + ".tmp")
+    try:
+        with (
+            h5py.File(path, "r", swmr=True) as source,
+            h5py.File(temporary, "w", libver=LIBVER) as target,
+        ):
+            target.attrs.update(source.attrs)
+            for name in source:
+                source.copy(source[name], target, name=name)
+        with open(temporary, "rb+") as handle:
+            os.fsync(handle.fileno())
+        os.replace(temporary, path)
+    except BaseException:
+        temporary.unlink(missing_ok=True)
+        raise
+
+
 def per_frame_datasets(file: h5py.File):
     """The datasets of an open trajectory with one entry per frame (along axis 0)."""
     frames = file["frames"]
     yield frames["step"]
     yield frames["time"]
     yield frames["quaternion"]
+    if "shape" in frames:  # not in trajectories of edem before it wrote shapes
+        yield frames["shape"]
     for name in VECTOR_FIELDS:
         yield frames[name]
     for name in ENERGY_NAMES:
@@ -112,6 +194,12 @@ class TrajectoryWriter:
     def __init__(self, file: h5py.File):
         self.file = file
         self.frames = file["frames"]
+        # Looked up once: an h5py path lookup costs about as much as writing a small frame.
+        self.per_frame = list(per_frame_datasets(file))
+        self.datasets = {dataset.name.removeprefix("/frames/"): dataset
+                         for dataset in self.per_frame}  # fmt: skip
+        group = self.frames.get("contacts")
+        self.records = {} if group is None else {name: group[name] for name in CONTACT_FIELDS}
 
     @classmethod
     def create(
@@ -140,14 +228,28 @@ class TrajectoryWriter:
             particles.create_dataset(name, data=getattr(state, name))
         frames = file.create_group("frames")
         n = state.count
-        for name, dtype in (("step", np.int64), ("time", np.float64)):
-            frames.create_dataset(name, shape=(0,), maxshape=(None,), dtype=dtype, chunks=(256,))
+        frames.create_dataset(
+            "step",
+            shape=(0,),
+            maxshape=(None,),
+            dtype=np.int64,
+            chunks=(256,),
+            fillvalue=UNFINISHED_STEP,
+        )
+        frames.create_dataset("time", shape=(0,), maxshape=(None,), dtype=np.float64, chunks=(256,))
         for name in VECTOR_FIELDS:
             frames.create_dataset(
                 name, shape=(0, n, 3), maxshape=(None, n, 3), dtype=np.float64, chunks=(1, n, 3)
             )
         frames.create_dataset(
             "quaternion", shape=(0, n, 4), maxshape=(None, n, 4), dtype=np.float64, chunks=(1, n, 4)
+        )
+        frames.create_dataset(
+            "shape",
+            shape=(0, n, 3, 3),
+            maxshape=(None, n, 3, 3),
+            dtype=np.float64,
+            chunks=(1, n, 3, 3),
         )
         energy = frames.create_group("energy")
         for name in ENERGY_NAMES:
@@ -180,6 +282,7 @@ class TrajectoryWriter:
                     dtype=dtype,
                     chunks=(CONTACT_CHUNK, *width),
                 )
+        file.swmr_mode = True  # readers may open it from here on; no new objects after this
         return cls(file)
 
     @classmethod
@@ -188,8 +291,14 @@ class TrajectoryWriter:
     ) -> TrajectoryWriter:
         """Reopen for a resumed run: keep frames up to `keep_through_step`, except an
         off-cadence final frame at that step (an uninterrupted run would not have it)."""
-        file = _open(path, "r+")
-        steps = file["frames/step"][:]
+        try:
+            file = _open(path, "r+")
+        except OSError as exc:
+            if UNCLOSED not in str(exc):
+                raise
+            _rewrite_unclosed(path)
+            file = _open(path, "r+")
+        steps = file["frames/step"][: readable_frames(file)]
         keep = kept_on_resume(steps, keep_through_step, output_every)
         count = int(np.count_nonzero(keep))
         if count and not keep[:count].all():
@@ -202,26 +311,26 @@ class TrajectoryWriter:
             rows = int(group["start"][count - 1] + group["count"][count - 1]) if count else 0
             writer._resize_contacts(rows)
         file.attrs["case_toml"] = case_toml
+        # A trajectory written before edem used SWMR has HDF5's oldest format: no SWMR.
+        with contextlib.suppress(RuntimeError):
+            file.swmr_mode = True
         return writer
 
     def _resize(self, count: int) -> None:
-        for dataset in self._datasets():
+        for dataset in self.per_frame:
             dataset.resize(count, axis=0)
 
     def _resize_contacts(self, rows: int) -> None:
-        for name in CONTACT_FIELDS:
-            self.frames["contacts"][name].resize(rows, axis=0)
-
-    def _datasets(self):
-        return per_frame_datasets(self.file)
+        for dataset in self.records.values():
+            dataset.resize(rows, axis=0)
 
     @property
     def frame_count(self) -> int:
-        return self.frames["step"].shape[0]
+        return self.datasets["step"].shape[0]
 
     @property
     def last_step(self) -> int | None:
-        return int(self.frames["step"][-1]) if self.frame_count else None
+        return int(self.datasets["step"][-1]) if self.frame_count else None
 
     def append(
         self,
@@ -235,23 +344,26 @@ class TrajectoryWriter:
         has frames/contacts)."""
         t = self.frame_count
         self._resize(t + 1)
-        self.frames["step"][t] = state.step
-        self.frames["time"][t] = time
+        datasets = self.datasets
+        datasets["time"][t] = time
         for name, value in _frame_values(state).items():
-            self.frames[name][t] = value
+            if name in datasets:
+                datasets[name][t] = value
         for name in ENERGY_NAMES:
-            self.frames["energy"][name][t] = energies[name]
-        if surface_charge is not None and "surface_charge" in self.frames:
-            self.frames["surface_charge"][t] = surface_charge
-        if contacts is not None and "contacts" in self.frames:
-            group = self.frames["contacts"]
-            first = group["wall"].shape[0]  # the records of the frames before
+            datasets[f"energy/{name}"][t] = energies[name]
+        if surface_charge is not None and "surface_charge" in datasets:
+            datasets["surface_charge"][t] = surface_charge
+        if contacts is not None and self.records:
+            first = self.records["wall"].shape[0]  # the records of the frames before
             self._resize_contacts(first + contacts.count)
             if contacts.count:
-                for name in CONTACT_FIELDS:
-                    group[name][first:] = getattr(contacts, name)
-            group["start"][t] = first
-            group["count"][t] = contacts.count
+                for name, dataset in self.records.items():
+                    dataset[first:] = getattr(contacts, name)
+            datasets["contacts/start"][t] = first
+            datasets["contacts/count"][t] = contacts.count
+        # The frame is complete, for a reader, once its step is written (module docstring).
+        self.file.flush()
+        datasets["step"][t] = state.step
 
     def flush(self) -> None:
         self.file.flush()

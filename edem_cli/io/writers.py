@@ -8,7 +8,8 @@ disk when the checkpoint is. On Ctrl-C the runner calls `save()` on every writer
 checkpoint writes itself). Built in:
 
     trajectory   trajectory.h5, frames at step 0, every output_every steps, at the end
-                 (with [output] contacts, every contact of each frame)
+                 (with [output] contacts, every contact of each frame); trajectory.xdmf,
+                 its description for ParaView, when the run stops
     thermo       thermo.csv, one row per frame: energies, contacts, largest speed
     checkpoint   checkpoint.h5, at step 0, every checkpoint_every steps, at the end
 
@@ -114,7 +115,7 @@ class TrajectoryOutput(Cadence):
             from edem_cli.stages.contact_records import contact_records
 
             self.contacts = contact_records
-        path = context.folder / "trajectory.h5"
+        path = self.path = context.folder / "trajectory.h5"
         if context.resume:
             self.file = TrajectoryWriter.reopen(path, state.step, self.every, context.case_toml)
         else:
@@ -148,7 +149,11 @@ class TrajectoryOutput(Cadence):
         self.file.flush()
 
     def close(self) -> None:
+        """Close the trajectory, then describe its frames in trajectory.xdmf (ParaView)."""
+        from edem_cli.io.xdmf import write_xdmf
+
         self.file.close()
+        write_xdmf(self.path)
 
 
 class CheckpointOutput(Cadence):
@@ -284,7 +289,17 @@ def _truncate_rows(path: Path, keep_through_step: int, every: int, width: int) -
 
 WRITERS.register(
     "trajectory",
-    WriterEntry(TrajectoryOutput, ("trajectory.h5",), "HDF5 frames", always=True),
+    WriterEntry(
+        TrajectoryOutput,
+        (
+            "trajectory.h5",
+            "trajectory.h5.tmp",
+            "trajectory.xdmf",
+            "trajectory.xdmf.tmp",
+        ),
+        "HDF5 frames, and their XDMF description for ParaView",
+        always=True,
+    ),
 )
 WRITERS.register(
     "thermo",

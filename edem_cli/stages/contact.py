@@ -66,6 +66,9 @@ class ContactStage:
         self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
+        self.largest_overlap_fraction = 0.0
+        """Deepest particle-particle overlap of the last evaluation over the pair's smaller
+        smallest semi-axis."""
         self.chunk = np.zeros((kernels.CHUNKS, 3))
         self._pairs = None
         self.pair_mass = np.zeros(0)
@@ -123,6 +126,7 @@ class ContactStage:
         energy, worst, lowest = pair_forces(
             *self.arguments(state, contacts, rotation, omega_inertial)
         )
+        self.largest_overlap_fraction = worst
         if len(pairs) and (lowest < 0 or worst > MAX_OVERLAP_FRACTION):
             _check_pair_overlaps(state, sim, pairs, self.overlap, self.status, self.smallest)
         return energy

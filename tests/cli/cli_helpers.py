@@ -22,8 +22,10 @@ from typing import Any
 import h5py
 import numpy as np
 
-TIMEOUT = 120
-"""Seconds any single CLI call may take before the test fails."""
+TIMEOUT = 600
+"""Seconds any single CLI call may take before the test fails: a guard against a hang. The
+first calls of a suite on a new install compile the numba kernels (minutes on a slow, busy
+machine, with both test processes compiling at once)."""
 
 OMIT = None
 """Pass a key as None to leave it out of the generated table."""

@@ -17,6 +17,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 import edem_cli
 
 HERE = Path(__file__).parent
@@ -73,6 +75,7 @@ print("validated")
 """
 
 
+@pytest.mark.slow  # its copy compiles every kernel afresh: minutes on two cores
 def test_contact_law_recipe(tmp_path):
     package = tmp_path / "edem_cli"
     shutil.copytree(

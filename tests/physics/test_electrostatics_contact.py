@@ -53,8 +53,19 @@ def _sphere_force(kappa, q2, gap):
     return along, side, exact, sol.patches.count
 
 
-@pytest.mark.parametrize("kappa", [2.0, 10.0])
-@pytest.mark.parametrize("sign", [+1, -1], ids=["like", "opposite"])
+SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize(
+    "sign, kappa",
+    [
+        pytest.param(+1, 2.0, id="like-2.0"),
+        pytest.param(+1, 10.0, id="like-10.0", marks=SLOW),
+        pytest.param(-1, 2.0, id="opposite-2.0", marks=SLOW),
+        # The worst case; in the default suite through test_the_default_backend_meets...
+        pytest.param(-1, 10.0, id="opposite-10.0", marks=SLOW),
+    ],
+)
 def test_two_sphere_force_matches_the_series_down_to_a_hundredth_of_a_radius(kappa, sign):
     q2 = sign * 0.2 * Q
     rows, worst = [], 0.0
@@ -77,7 +88,7 @@ def test_the_default_backend_meets_the_series_too():
     gaps where the error is largest: it grows as the gap closes)."""
     q2 = -0.2 * Q
     worst = 0.0
-    for gap in (0.2, 0.05, 0.02, 0.01):
+    for gap in (0.02, 0.01):
         separation = (2.0 + gap) * A
         sol = _pair([[A] * 3] * 2, 10.0, [Q, q2], separation, backend="auto")
         exact = series.force(A, A, 10.0, 10.0, Q, q2, separation)
@@ -101,6 +112,7 @@ def test_like_charges_start_to_attract_at_the_gap_the_series_gives():
     assert outside > 0.0 > inside
 
 
+@SLOW
 def test_the_force_is_continuous_through_contact_and_along_the_centre_line():
     """Two equal spheres (kappa_p = 10, q and 0.2 q) at a gap of 0.001 a, touching, and
     overlapping by 1% of a (the Hertz overlap of a contact): the electrostatics sees every
@@ -125,7 +137,10 @@ def test_the_force_is_continuous_through_contact_and_along_the_centre_line():
         assert side < 1e-3 * abs(along)
 
 
-@pytest.mark.parametrize("arrangement", ["side by side", "tip to tip"])
+@pytest.mark.parametrize(
+    "arrangement",
+    [pytest.param("side by side", marks=SLOW), pytest.param("tip to tip", marks=SLOW)],
+)
 def test_prolate_spheroids_are_converged_in_the_mesh(arrangement):
     """Two prolate spheroids (2, 1, 1) mm, kappa_p = 10, charges q and 0.2 q, surface gap
     0.05 mm, side by side (long axes parallel, offset across them) or tip to tip (along
