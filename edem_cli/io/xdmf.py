@@ -62,11 +62,12 @@ def _whole(file_name: str, dataset: h5py.Dataset) -> str:
     )
 
 
-def _frame(file_name: str, dataset: h5py.Dataset, t: int) -> str:
-    """A DataItem of frame t of a (T, ...) dataset: a hyperslab of one entry along T."""
+def _frame(file_name: str, dataset: h5py.Dataset) -> str:
+    """A DataItem of frame {t} of a (T, ...) dataset, a hyperslab of one entry along T: a
+    template for str.format(t=...), since each frame's grid differs only in t and time."""
     shape = dataset.shape
     rank = len(shape)
-    start = _dims([t] + [0] * (rank - 1))
+    start = " ".join(["{t}"] + ["0"] * (rank - 1))
     stride = _dims([1] * rank)
     count = _dims([1, *shape[1:]])
     return (
@@ -91,27 +92,24 @@ def _particle_grids(file: h5py.File, name: str, shape_source, frames: int) -> li
         _attribute(key, kind, _whole(name, file[f"particles/{key}"]))
         for key, kind in STATIC_ATTRIBUTES.items()
     ]
-    grids = []
-    for t in range(frames):
-        vectors = [
-            _attribute(key, "Vector", _frame(name, group[key], t))
-            for key in VECTOR_FIELDS
-            if key != "position"
-        ]
-        shape_name, shape_dataset = shape_source
-        grids.append(
-            f'<Grid Name="frame {t}" GridType="Uniform">'
-            f'<Time Value="{float(group["time"][t])!r}"/>'
-            f'<Topology TopologyType="Polyvertex" NumberOfElements="{count}" '
-            f'NodesPerElement="1"/>'
-            f'<Geometry GeometryType="XYZ">{_frame(name, group["position"], t)}</Geometry>'
-            + "".join(vectors)
-            + _attribute("quaternion", "Matrix", _frame(name, group["quaternion"], t))
-            + _attribute("shape", "Tensor", _frame(shape_name, shape_dataset, t))
-            + "".join(statics)
-            + "</Grid>"
-        )
-    return grids
+    shape_name, shape_dataset = shape_source
+    vectors = [
+        _attribute(key, "Vector", _frame(name, group[key]))
+        for key in VECTOR_FIELDS
+        if key != "position"
+    ]
+    template = (
+        '<Grid Name="frame {t}" GridType="Uniform"><Time Value="{time}"/>'
+        f'<Topology TopologyType="Polyvertex" NumberOfElements="{count}" NodesPerElement="1"/>'
+        f'<Geometry GeometryType="XYZ">{_frame(name, group["position"])}</Geometry>'
+        + "".join(vectors)
+        + _attribute("quaternion", "Matrix", _frame(name, group["quaternion"]))
+        + _attribute("shape", "Tensor", _frame(shape_name, shape_dataset))
+        + "".join(statics).replace("{", "{{").replace("}", "}}")
+        + "</Grid>"
+    )
+    times = group["time"][:frames]
+    return [template.format(t=t, time=repr(float(times[t]))) for t in range(frames)]
 
 
 def _surface_grids(

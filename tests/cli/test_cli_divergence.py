@@ -5,11 +5,13 @@ import h5py
 from cli_helpers import case_text, particle, run_edem, write
 
 
-def _colliding_spheres(dt: float, checkpoint_every: int = 2, gap: float = 0.4e-3) -> str:
+def _colliding_spheres(
+    dt: float, checkpoint_every: int = 2, gap: float = 0.4e-3, output_every: int = 1
+) -> str:
     return case_text(
         dt=dt,
         steps=400,
-        output_every=1,
+        output_every=output_every,
         checkpoint_every=checkpoint_every,
         particles=[
             particle(
@@ -45,7 +47,8 @@ def test_explicit_dt_above_the_safe_step_warns_and_runs(tmp_path):
 
 
 def test_auto_dt_keeps_the_same_collision_stable(tmp_path):
-    write(tmp_path / "case.toml", _colliding_spheres(dt="auto", checkpoint_every=1000))
+    write(tmp_path / "case.toml",
+          _colliding_spheres(dt="auto", checkpoint_every=1000, output_every=50))  # fmt: skip
     result = run_edem(tmp_path, "run", "case.toml", "--set", "time.steps=3000")
     assert result.returncode == 0, result.stderr
     assert "warning" not in result.stderr

@@ -1,8 +1,10 @@
 """`edem validate`: the quick run end to end (exit code, report.json schema, figures and CSVs),
 benchmark selection and the default folder, bad input (exit 2), and exit 1 on a failure.
 
-The two real runs (`validate --quick --out out` and `validate --quick b` into the default
-folder) run once, concurrently, in a module-scoped fixture."""
+The two real runs (`validate --quick a2 b dem --out out` and `validate --quick b` into the
+default folder) run once, concurrently, in a module-scoped fixture. A.1, the costliest, is
+left out here: tests/validation/test_validation_a1.py runs it, and the command line adds
+nothing specific to one benchmark."""
 
 from __future__ import annotations
 
@@ -15,6 +17,8 @@ from pathlib import Path
 import pytest
 from cli_helpers import assert_bad_input, assert_ok, describe, run_edem
 
+CLI_BENCHMARKS = ("a2", "b", "dem")
+"""What the command-line run validates (every benchmark but A.1; see the module docstring)."""
 VALIDATE_TIMEOUT = 600
 """A cold start compiles the numba kernels and meshes the shapes first."""
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -36,7 +40,7 @@ FIGURES = {
 class Runs:
     root: Path
     quick: object
-    """CompletedProcess of `edem validate --quick --out out` (cwd root)."""
+    """CompletedProcess of `edem validate --quick a2 b dem --out out` (cwd root)."""
     only_b: object
     """CompletedProcess of `edem validate --quick b` (cwd root/default)."""
 
@@ -47,7 +51,14 @@ def runs(tmp_path_factory) -> Runs:
     (root / "default").mkdir()
     with ThreadPoolExecutor(max_workers=2) as pool:
         quick = pool.submit(
-            run_edem, root, "validate", "--quick", "--out", "out", timeout=VALIDATE_TIMEOUT
+            run_edem,
+            root,
+            "validate",
+            "--quick",
+            *CLI_BENCHMARKS,
+            "--out",
+            "out",
+            timeout=VALIDATE_TIMEOUT,
         )
         only_b = pool.submit(
             run_edem, root / "default", "validate", "--quick", "b", timeout=VALIDATE_TIMEOUT
@@ -63,7 +74,7 @@ def test_quick_validate_passes_and_prints_a_table(runs):
     assert_ok(runs.quick)
     out = runs.quick.stdout
     assert "benchmark" in out and "max error" in out, describe(runs.quick)
-    for name in ("a1", "a2", "b", "dem"):
+    for name in CLI_BENCHMARKS:
         assert any(line.split()[:2] == [name, "pass"] for line in out.splitlines()), out
 
 
@@ -73,7 +84,7 @@ def test_report_schema(runs):
     report = _report(runs.root / "out")
     assert report["edem_version"] == __version__
     assert report["quick"] is True and report["passed"] is True
-    assert [b["name"] for b in report["benchmarks"]] == ["a1", "a2", "b", "dem"]
+    assert [b["name"] for b in report["benchmarks"]] == list(CLI_BENCHMARKS)
     for bench in report["benchmarks"]:
         assert bench["passed"] is True
         assert isinstance(bench["tolerance"], float) and bench["tolerance"] > 0
@@ -82,9 +93,9 @@ def test_report_schema(runs):
         assert bench["rows"], bench["name"]
         for row in bench["rows"]:
             assert ROW_KEYS[bench["name"]] <= set(row), row
-    b_cases = {row["case"] for row in report["benchmarks"][2]["rows"]}
+    b_cases = {row["case"] for row in report["benchmarks"][1]["rows"]}
     assert b_cases == {"reduced_unmodified", "reduced_modified"}
-    dem_tests = {row["test"] for row in report["benchmarks"][3]["rows"]}
+    dem_tests = {row["test"] for row in report["benchmarks"][2]["rows"]}
     assert dem_tests == set(range(1, 9))
 
 

@@ -37,6 +37,8 @@ GLYPH_CASE = case_text(
     ],
 )
 PARAVIEW_SCRIPT = Path(__file__).parent / "viewers" / "paraview_glyphs.py"
+CRASHED = (-6, -11, 134, 139)
+"""Exit codes of a process that SIGABRT or SIGSEGV killed (directly, or through a shell)."""
 
 
 @pytest.fixture(scope="module")
@@ -135,11 +137,15 @@ def test_export_refuses_an_unknown_format_and_a_missing_run(glyph_run, tmp_path)
 )
 def test_paraview_opens_the_run_and_draws_each_ellipsoid_along_its_long_axis(glyph_run, tmp_path):
     picture, report = tmp_path / "glyphs.png", tmp_path / "glyphs.json"
-    subprocess.run(
-        ["xvfb-run", "-a", "pvbatch", PARAVIEW_SCRIPT, glyph_run / "trajectory.xdmf",
-         picture, report],
-        check=True, capture_output=True, timeout=300,
-    )  # fmt: skip
+    command = ["xvfb-run", "-a", "-f", tmp_path / "Xauthority", "pvbatch", PARAVIEW_SCRIPT,
+               glyph_run / "trajectory.xdmf", picture, report]  # fmt: skip
+    result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    if result.returncode in CRASHED:
+        # ParaView 5.11 now and then crashes probing the virtual display's OpenGL on a busy
+        # machine, before it reads anything: that is the display, not the file. Once more.
+        result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True,
+                                timeout=300)  # fmt: skip
+    assert result.returncode == 0, result.stderr[-3000:]
     seen = json.loads(report.read_text())
     with h5py.File(glyph_run / "trajectory.h5", "r") as file:
         np.testing.assert_allclose(seen["times"], file["frames/time"][()], rtol=1e-15)

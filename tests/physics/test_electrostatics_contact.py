@@ -59,10 +59,10 @@ SLOW = pytest.mark.slow
 @pytest.mark.parametrize(
     "sign, kappa",
     [
-        pytest.param(+1, 2.0, id="like-2.0"),
+        pytest.param(+1, 2.0, id="like-2.0", marks=SLOW),
         pytest.param(+1, 10.0, id="like-10.0", marks=SLOW),
         pytest.param(-1, 2.0, id="opposite-2.0", marks=SLOW),
-        # The worst case; in the default suite through test_the_default_backend_meets...
+        # The worst case: in the default suite with the default backend (next test).
         pytest.param(-1, 10.0, id="opposite-10.0", marks=SLOW),
     ],
 )

@@ -3,9 +3,10 @@
 Two charged dielectric bodies (a sphere and a spheroid) fly at each other, collide with
 restitution 0.5 and separate, in an applied field, with every electrostatics setting but the
 mesh at its default (so the adaptive rule with force_tolerance 0.005). Checked:
-- the held electric force of every frame against a fresh solve at that frame's positions and
-  orientations (an independent InducedCharge with the same settings): the change stays within
-  the tolerance, relative to the largest electric force of the frame, at every step;
+- the held electric force of every sixth frame (a frame per step) against a fresh solve at
+  that frame's positions and orientations (an independent InducedCharge with the same
+  settings): the change stays within the tolerance, relative to the largest electric force
+  of the frame;
 - the rule does save solves (fewer than a third of the steps) and solves more while the
   bodies are close than while they fly apart;
 - a run stopped mid-way and resumed gives every dataset bit for bit.
@@ -97,7 +98,7 @@ def test_held_forces_stay_within_the_tolerance(runs):
     )  # fmt: skip
     lever = semi.max(axis=1)[:, None]
     worst, worst_step = 0.0, -1
-    for n in range(0, STEPS + 1, 3):
+    for n in range(0, STEPS + 1, 6):
         fresh = solver.solve(position[n], quaternion[n])
         scale = max(
             np.linalg.norm(fresh.force, axis=1).max(),

@@ -239,3 +239,32 @@ def test_forces_are_solved_every_update_every_steps(runs):
     assert changed == list(range(UPDATE_EVERY, STEPS + 1, UPDATE_EVERY)), (
         f"electric forces change at steps {changed}"
     )
+
+
+def test_the_xdmf_places_the_surface_meshes_at_every_frame(runs):
+    """trajectory.xdmf's "surfaces" collection: the meshes of trajectory_surface.h5, at frame
+    t each vertex at R(q)^T scale v + x_c (placed here with scipy's rotations), one cell per
+    patch of frames/surface_charge."""
+    import xml.etree.ElementTree as ElementTree
+
+    from scipy.spatial.transform import Rotation
+
+    folder = runs["refined"] / "straight"
+    surface = datasets(folder / "trajectory.h5", "surface")
+    frames = datasets(folder / "trajectory.h5", "frames")
+    root = ElementTree.parse(folder / "trajectory.xdmf").getroot()
+    collections = {grid.get("Name"): grid for grid in root.find("Domain")}
+    grids = collections["surfaces"].findall("Grid")
+    assert len(grids) == frames["frames/step"].shape[0]
+    with h5py.File(folder / "trajectory_surface.h5", "r") as placed:
+        vertices, triangles = placed["vertices"][()], placed["triangles"][()]
+    assert triangles.shape[0] == frames["frames/surface_charge"].shape[1]
+    assert all(int(g.find("Topology").get("NumberOfElements")) == len(triangles) for g in grids)
+    for t in (0, len(grids) - 1):
+        expected = []
+        for b, particle in enumerate(surface["surface/particle"]):
+            body = surface[f"surface/mesh_{surface['surface/mesh'][b]}/vertices"]
+            rotation = Rotation.from_quat(frames["frames/quaternion"][t, particle])
+            expected.append(rotation.apply(body * surface["surface/scale"][b])
+                            + frames["frames/position"][t, particle])  # fmt: skip
+        np.testing.assert_allclose(vertices[t], np.concatenate(expected), rtol=0, atol=1e-15)
