@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from edem_cli.errors import CaseError
+from edem_cli.io.atomic import write_atomically
 from edem_cli.io.trajectory import ENERGY_NAMES, open_for_reading, readable_frames
 from edem_cli.thermo_log import parse
 
@@ -31,10 +32,8 @@ def _figure(rows: int):
 
 def _save(pyplot, figure, path: Path) -> Path:
     figure.tight_layout()
-    temporary = path.with_name(path.stem + ".tmp.png")
-    figure.savefig(temporary, dpi=110)
+    write_atomically(path, lambda temporary: figure.savefig(temporary, dpi=110, format="png"))
     pyplot.close(figure)
-    temporary.replace(path)
     return path
 
 

@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 
 from edem_cli.errors import CaseError
+from edem_cli.io.atomic import write_atomically
 
 VIEWS = {
     "iso": ((0.55, 1.0, -0.6), (0.0, 0.0, 1.0)),
@@ -139,8 +140,7 @@ def render_run(
     out = out if out is not None else trajectory.parent / f"render_{t}.png"
     if out.is_dir():
         out = out / f"render_{t}.png"
-    temporary = out.with_name(out.stem + ".tmp.png")
-    figure.savefig(temporary, dpi=pixels / 7)
+    write_atomically(out, lambda temporary: figure.savefig(temporary, dpi=pixels / 7,
+                                                           format="png"))  # fmt: skip
     pyplot.close(figure)
-    temporary.replace(out)
     return out

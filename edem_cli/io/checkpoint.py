@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
-import os
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,6 +22,7 @@ import h5py
 import numpy as np
 
 from edem_cli import __version__
+from edem_cli.io.atomic import write_atomically
 from edem_cli.state import ParticleState
 
 FORMAT = "edem-checkpoint"
@@ -48,15 +48,9 @@ def write_checkpoint(
 ) -> None:
     """Atomically write `state` and the stages' arrays to `path`; on any failure the
     temporary file is removed and the checkpoint already at `path` stays."""
-    temporary = path.with_name(path.name + ".tmp")
-    try:
-        _write(temporary, state, stages, dt, case_toml)
-        with open(temporary, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+    write_atomically(
+        path, lambda temporary: _write(temporary, state, stages, dt, case_toml), durable=True
+    )
 
 
 def _checksum(groups: dict[str, dict[str, np.ndarray]], step: int) -> str:

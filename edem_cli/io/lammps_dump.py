@@ -15,12 +15,12 @@ on the others), else the particles' extent with their largest semi-axis around i
 
 from __future__ import annotations
 
-import os
 import tomllib
 from pathlib import Path
 
 import numpy as np
 
+from edem_cli.io.atomic import write_atomically
 from edem_cli.io.trajectory import open_for_reading, readable_frames
 
 COLUMNS = "id type x y z quatw quati quatj quatk shapex shapey shapez vx vy vz q fx fy fz"
@@ -39,8 +39,13 @@ def _box(case: dict, position: np.ndarray, reach: float) -> tuple[str, np.ndarra
 
 def write_lammps_dump(trajectory: Path, out: Path) -> Path:
     """Write every complete frame of `trajectory` to `out` (atomically); returns `out`."""
-    temporary = out.with_name(out.name + ".tmp")
-    with open_for_reading(trajectory) as file, open(temporary, "w", encoding="utf-8") as dump:
+    with open_for_reading(trajectory) as file:
+        write_atomically(out, lambda temporary: _write(file, temporary))
+    return out
+
+
+def _write(file, path: Path) -> None:
+    with open(path, "w", encoding="utf-8") as dump:
         case = tomllib.loads(str(file.attrs["case_toml"]))
         frames = readable_frames(file)
         semi_axes = file["particles/semi_axes"][()]
@@ -66,5 +71,3 @@ def write_lammps_dump(trajectory: Path, out: Path) -> Path:
                  file["frames/velocity"][t], charge, force]
             )  # fmt: skip
             np.savetxt(dump, table, fmt=["%d", "%d"] + ["%.17g"] * 17)
-    os.replace(temporary, out)
-    return out

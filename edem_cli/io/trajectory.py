@@ -34,7 +34,6 @@ from __future__ import annotations
 
 import contextlib
 import errno
-import os
 import time as clock
 from pathlib import Path
 
@@ -42,6 +41,7 @@ import h5py
 import numpy as np
 
 from edem_cli import __version__
+from edem_cli.io.atomic import write_atomically
 from edem_cli.io.writers import kept_on_resume
 from edem_cli.kernels.quaternion import rotation_matrices
 from edem_cli.state import ParticleState
@@ -152,8 +152,8 @@ def _rewrite_unclosed(path: Path) -> None:
     """Copy a trajectory left open by a killed run into a new file in its place: HDF5 opens
     the original only for SWMR reading. The copy is written beside it and moved over it
     atomically; on failure the original stays."""
-    temporary = path.with_name(path.name + ".tmp")
-    try:
+
+    def copy(temporary: Path) -> None:
         with (
             h5py.File(path, "r", swmr=True) as source,
             h5py.File(temporary, "w", libver=LIBVER) as target,
@@ -161,12 +161,8 @@ def _rewrite_unclosed(path: Path) -> None:
             target.attrs.update(source.attrs)
             for name in source:
                 source.copy(source[name], target, name=name)
-        with open(temporary, "rb+") as handle:
-            os.fsync(handle.fileno())
-        os.replace(temporary, path)
-    except BaseException:
-        temporary.unlink(missing_ok=True)
-        raise
+
+    write_atomically(path, copy, durable=True)
 
 
 def per_frame_datasets(file: h5py.File):

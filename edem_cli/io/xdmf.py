@@ -28,6 +28,7 @@ from xml.sax.saxutils import quoteattr
 import h5py
 import numpy as np
 
+from edem_cli.io.atomic import write_atomically
 from edem_cli.io.trajectory import VECTOR_FIELDS, readable_frames, shape_tensors
 
 SHAPE_FILE = "trajectory_shape.h5"
@@ -214,7 +215,5 @@ def write_xdmf(trajectory: Path, out: Path | None = None) -> Path:
         + "\n".join(blocks)
         + "\n</Domain>\n</Xdmf>\n"
     )
-    temporary = out.with_name(out.name + ".tmp")
-    temporary.write_text(text, encoding="utf-8")
-    os.replace(temporary, out)
+    write_atomically(out, lambda temporary: temporary.write_text(text, encoding="utf-8"))
     return out

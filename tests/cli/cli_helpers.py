@@ -285,6 +285,13 @@ def edem_command(*args: str | os.PathLike) -> list[str]:
     return [sys.executable, "-m", "edem_cli", *map(str, args)]
 
 
+def start_edem(cwd: Path, *args: str | os.PathLike) -> subprocess.Popen:
+    """Start `edem ARGS...` in `cwd` without waiting (stdout/stderr piped, as text)."""
+    return subprocess.Popen(
+        edem_command(*args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+
+
 def run_edem(
     cwd: Path, *args: str | os.PathLike, timeout: float = TIMEOUT
 ) -> subprocess.CompletedProcess:

@@ -11,10 +11,10 @@ from cli_helpers import (
     assert_ok,
     checkpoint_step,
     describe,
-    edem_command,
     exactly_equal,
     h5_datasets,
     run_many,
+    start_edem,
     tumbling_case,
     wait_for,
     write,
@@ -36,13 +36,7 @@ def test_ctrl_c_writes_checkpoint_and_resume_completes(tmp_path):
         tumbling_case(steps=LONG_STEPS, output_every=500, checkpoint_every=400),
     )
     folder = tmp_path / "run"
-    process = subprocess.Popen(
-        edem_command("run", "case.toml", "--out", "run"),
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = start_edem(tmp_path, "run", "case.toml", "--out", "run")
     try:
         # The loop is running (with its signal handler) once a periodic checkpoint is logged.
         wait_for(

@@ -5,11 +5,10 @@ shows the run's progress, and the log has one thermo line per frame."""
 from __future__ import annotations
 
 import re
-import subprocess
 
 import h5py
 import numpy as np
-from cli_helpers import assert_ok, edem_command, run_edem, tumbling_case, wait_for, write
+from cli_helpers import assert_ok, run_edem, start_edem, tumbling_case, wait_for, write
 
 from edem_cli.io.trajectory import open_for_reading, readable_frames
 
@@ -19,13 +18,7 @@ STEPS, EVERY = 800, 4
 def test_a_running_run_reads_as_a_consistent_prefix_and_shows_its_progress(tmp_path):
     write(tmp_path / "case.toml", tumbling_case(steps=STEPS, output_every=EVERY))
     folder = tmp_path / "run"
-    process = subprocess.Popen(
-        edem_command("run", "case.toml", "--out", "run"),
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = start_edem(tmp_path, "run", "case.toml", "--out", "run")
     seen, info = [], None
     try:
         wait_for(lambda: (folder / "trajectory.h5").exists() or process.poll() is not None,

@@ -23,6 +23,7 @@ from cli_helpers import (
     exactly_equal,
     h5_datasets,
     run_edem,
+    start_edem,
     tumbling_case,
     wait_for,
     write,
@@ -30,12 +31,6 @@ from cli_helpers import (
 
 LONG_STEPS = 100_000_000
 """Far more than can run during a test: such a run ends by a signal."""
-
-
-def _start(cwd, *args) -> subprocess.Popen:
-    return subprocess.Popen(
-        edem_command(*args), cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
-    )
 
 
 def _stop(process: subprocess.Popen, sig=signal.SIGTERM) -> subprocess.CompletedProcess:
@@ -68,7 +63,7 @@ def _assert_one_line_error(result, code: int, *fragments: str) -> None:
 def test_a_second_run_on_a_running_folder_exits_2_naming_the_first(tmp_path):
     write(tmp_path / "case.toml",
           tumbling_case(steps=LONG_STEPS, output_every=500, checkpoint_every=400))  # fmt: skip
-    first = _start(tmp_path, "run", "case.toml", "--out", "run")
+    first = start_edem(tmp_path, "run", "case.toml", "--out", "run")
     try:
         wait_for(lambda: _logged(tmp_path / "run", "checkpoint at") or first.poll() is not None,
                  timeout=60, what="the first run's first periodic checkpoint")  # fmt: skip
@@ -88,7 +83,7 @@ def test_a_second_run_on_a_running_folder_exits_2_naming_the_first(tmp_path):
 
 def test_two_runs_started_together_into_one_new_folder(tmp_path):
     write(tmp_path / "case.toml", tumbling_case(steps=LONG_STEPS, output_every=500))
-    runs = [_start(tmp_path, "run", "case.toml", "--out", "run") for _ in range(2)]
+    runs = [start_edem(tmp_path, "run", "case.toml", "--out", "run") for _ in range(2)]
     try:
         wait_for(lambda: any(p.poll() is not None for p in runs), timeout=60,
                  what="one of the two runs to be refused")  # fmt: skip
@@ -163,7 +158,7 @@ def test_a_signal_during_start_up_exits_130_leaving_a_folder_a_run_can_use(tmp_p
     first frame): exit 130 with one line, and the folder is absent, resumable or started
     again by a plain run."""
     write(tmp_path / "case.toml", tumbling_case(steps=30, output_every=10))
-    process = _start(tmp_path, "run", "case.toml", "--out", "run")
+    process = start_edem(tmp_path, "run", "case.toml", "--out", "run")
     time.sleep(delay)
     result = _stop(process)
     if result.returncode == 0:
