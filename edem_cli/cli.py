@@ -337,6 +337,9 @@ def render(
         help="speed, height, charge, material, contact_force or angular_speed.",
     ),
     view: str = typer.Option("iso", "--view", help="iso, front, side or top."),
+    pixels: int = typer.Option(
+        800, "--pixels", min=100, max=8000, help="Pixels across the longer side of the scene."
+    ),
     out: Path | None = typer.Option(
         None, "--out", help="PNG file or folder (default: RUN/render_<frame>.png)."
     ),
@@ -347,7 +350,7 @@ def render(
     from edem_cli.render import render_run
 
     try:
-        typer.echo(f"wrote {render_run(run_path, frame, colour_by, view, out)}")
+        typer.echo(f"wrote {render_run(run_path, frame, colour_by, view, out, pixels)}")
     except CaseError as exc:
         _end(exc)
 

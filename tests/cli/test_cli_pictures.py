@@ -149,6 +149,9 @@ def test_render_colours_follow_the_attribute_and_bad_options_are_refused(tmp_pat
         pixels = image[labels == k + 1]
         tops.append(pixels[pixels.sum(axis=1).argmax()])
     assert tops[0][2] > tops[0][1] and tops[1][1] > tops[1][2]  # blue-ish, then yellow-green
+    assert_ok(run_edem(tmp_path, "render", "run", "--view", "front", "--pixels", "400",
+                       "--out", "small.png"))  # fmt: skip
+    assert _png(tmp_path / "small.png").shape[1] == image.shape[1] // 2  # 400 of 800 across
     assert_bad_input(run_edem(tmp_path, "render", "run", "--view", "under"), "--view", "iso")
     assert_bad_input(run_edem(tmp_path, "render", "run", "--color-by", "x"), "speed")
     assert_bad_input(run_edem(tmp_path, "render", "run", "--frame", "5"), "--frame 5", "1 complete")
