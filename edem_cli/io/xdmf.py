@@ -30,6 +30,7 @@ import numpy as np
 
 from edem_cli.io.atomic import write_atomically
 from edem_cli.io.trajectory import VECTOR_FIELDS, readable_frames, shape_tensors
+from edem_cli.kernels.quaternion import rotation_matrices
 
 SHAPE_FILE = "trajectory_shape.h5"
 """Shape tensors computed by `edem export` for a trajectory that has no frames/shape."""
@@ -151,33 +152,32 @@ def _write_shapes(file: h5py.File, path: Path, frames: int) -> None:
             dataset[t] = shape_tensors(file["frames/quaternion"][t], semi_axes)
 
 
-def placed_surfaces(file: h5py.File, t: int) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices (V, 3) and triangles (C, 3) of every meshed body at frame t, in the order of
-    frames/surface_charge's patches: R(q)^T scale v + x_c (io/trajectory.py)."""
-    from edem_cli.kernels.quaternion import rotation_matrices
-
+def _surface_meshes(file: h5py.File) -> tuple[np.ndarray, list[np.ndarray], np.ndarray]:
+    """The meshed particles, each one's vertices in its body frame (m) and all triangles
+    (C, 3) indexing the concatenated vertices, in the order of frames/surface_charge."""
     surface = file["surface"]
     particles = surface["particle"][()]
-    meshes = surface["mesh"][()]
-    scales = surface["scale"][()]
-    position = file["frames/position"][t]
-    rotation = rotation_matrices(np.ascontiguousarray(file["frames/quaternion"][t]))
-    vertices, triangles, offset = [], [], 0
-    for particle, mesh, scale in zip(particles, meshes, scales):
-        body = surface[f"mesh_{mesh}/vertices"][()] * scale
-        vertices.append(body @ rotation[particle] + position[particle])
+    bodies, triangles, offset = [], [], 0
+    for mesh, scale in zip(surface["mesh"][()], surface["scale"][()]):
+        bodies.append(surface[f"mesh_{mesh}/vertices"][()] * scale)
         triangles.append(surface[f"mesh_{mesh}/triangles"][()] + offset)
-        offset += body.shape[0]
-    return np.concatenate(vertices), np.concatenate(triangles)
+        offset += bodies[-1].shape[0]
+    return particles, bodies, np.concatenate(triangles)
 
 
 def _write_surfaces(file: h5py.File, path: Path, frames: int) -> None:
-    vertices, triangles = placed_surfaces(file, 0)
+    """Every frame's vertices R(q)^T scale v + x_c (io/trajectory.py) and the triangles."""
+    particles, bodies, triangles = _surface_meshes(file)
+    count = sum(body.shape[0] for body in bodies)
     with h5py.File(path, "w") as out:
         out.create_dataset("triangles", data=triangles.astype(np.int64))
-        dataset = out.create_dataset("vertices", shape=(frames, *vertices.shape), dtype=np.float64)
+        dataset = out.create_dataset("vertices", shape=(frames, count, 3), dtype=np.float64)
         for t in range(frames):
-            dataset[t] = placed_surfaces(file, t)[0]
+            position = file["frames/position"][t]
+            rotation = rotation_matrices(np.ascontiguousarray(file["frames/quaternion"][t]))
+            dataset[t] = np.concatenate(
+                [body @ rotation[n] + position[n] for n, body in zip(particles, bodies)]
+            )
 
 
 def write_xdmf(trajectory: Path, out: Path | None = None) -> Path:
