@@ -356,6 +356,100 @@ def render(
 
 
 @app.command()
+def sweep(
+    sweep_file: Path = typer.Argument(..., metavar="SWEEP", help="Sweep file (TOML)."),
+    out: Path | None = typer.Option(
+        None, "--out", help="Folder of the runs and sweep.csv (default runs/<sweep stem>)."
+    ),
+    workers: int | None = typer.Option(
+        None, "--workers", min=1, help="Runs at once (default: cores / threads per run)."
+    ),
+    threads_per_run: int = typer.Option(1, "--threads-per-run", help="Numba threads of each run."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", metavar="ADDRESS", help="Run on a Dask cluster (tcp://HOST:PORT)."
+    ),
+    emit: str | None = typer.Option(
+        None, "--emit", help="Write a job-array script instead: slurm or pbs."
+    ),
+    resume: bool = typer.Option(
+        False, "--resume", help="Continue: skip finished runs, resume stopped ones."
+    ),
+    dry_run: bool = typer.Option(
+        False, "--dry-run", help="List the runs and validate every case; run nothing."
+    ),
+    index: int | None = typer.Option(
+        None, "--index", metavar="K", help="Run point K only (a batch array task)."
+    ),
+    plot: str | None = typer.Option(
+        None, "--plot", metavar="COLUMN", help="Figure of a sweep.csv column at the end."
+    ),
+    plot_against: str | None = typer.Option(
+        None, "--plot-against", metavar="KEY", help="The --plot x axis (default: first key)."
+    ),
+) -> None:
+    """Run a parameter sweep: one `edem run` per point of the sweep file, locally, on Dask
+    or as a batch array; one row per run in DIR/sweep.csv. Exit 5 if a run failed."""
+    from edem_cli.errors import CaseError
+    from edem_cli.sweep.command import sweep as sweep_command
+
+    try:
+        code = sweep_command(
+            sweep_file,
+            out,
+            workers,
+            threads_per_run,
+            scheduler,
+            emit,
+            resume,
+            dry_run,
+            index,
+            (plot, plot_against),
+            echo=lambda text: typer.echo(text, err=True),
+        )
+    except CaseError as exc:
+        _end(exc)
+    except OSError as exc:
+        from edem_cli.errors import OutputError
+        from edem_cli.runner import os_reason
+
+        _fail(f"writing the sweep folder failed: {os_reason(exc)}", OutputError.exit_code)
+    raise typer.Exit(code)
+
+
+@app.command("sweep-collect")
+def sweep_collect(
+    folder: Path = typer.Argument(..., metavar="DIR", help="Sweep folder (holds sweep.csv)."),
+    column: list[str] | None = typer.Option(
+        None, "--column", metavar="NAME=PATH[:REDUCTION]", help="A trajectory dataset."
+    ),
+    hook: list[str] | None = typer.Option(
+        None, "--hook", metavar="FILE.py:FUNCTION", help="f(run_folder) -> {name: value}."
+    ),
+    plot: str | None = typer.Option(None, "--plot", metavar="COLUMN", help="Figure of it."),
+    plot_against: str | None = typer.Option(
+        None, "--plot-against", metavar="KEY", help="The --plot x axis (default: first key)."
+    ),
+) -> None:
+    """Add quantities of every finished run to sweep.csv: a trajectory dataset by dotted
+    path (frames.* at the last frame, reduced by mean, max, min, sum, absmax or norm_max),
+    or what a Python hook returns."""
+    from edem_cli.errors import CaseError
+    from edem_cli.sweep.collect import add_columns, swept_keys
+    from edem_cli.sweep.figure import plot_sweep
+    from edem_cli.sweep.summary import read_summary
+
+    try:
+        if column or hook:
+            path, names = add_columns(folder, column or [], hook or [])
+            typer.echo(f"added {', '.join(names) or 'no columns'} to {path}")
+        if plot is not None:
+            keys = swept_keys(read_summary(folder)[0])
+            typer.echo(f"wrote {plot_sweep(folder, plot, plot_against, keys)}")
+    except CaseError as exc:
+        _end(exc)
+
+
+@app.command()
 def schema() -> None:
     """Print the JSON schema of the case file (for completion and checks in editors)."""
     from edem_cli.config.schema import case_schema

@@ -6,6 +6,7 @@ command line's exit codes (README, "Exit codes").
     2    bad input (case, override, folder)     CaseError
     3    the simulation diverged                SimulationDiverged
     4    the run folder could not be written    OutputError
+    5    a sweep ended with failed runs         SweepIncomplete
     130  interrupted (Ctrl-C, SIGTERM)          Interrupted
 """
 
@@ -59,3 +60,9 @@ class Interrupted(EdemError):
     """Ctrl-C (or SIGTERM) stopped the run after a checkpoint. Exit code 130."""
 
     exit_code = 130
+
+
+class SweepIncomplete(EdemError):
+    """A sweep ended with runs that failed (each recorded in sweep.csv). Exit code 5."""
+
+    exit_code = 5

@@ -21,17 +21,17 @@ from edem_cli.errors import CaseError
 LOCK_FILE = "edem.lock"
 
 
-def in_use_error(folder: Path, holder: str) -> CaseError:
+def in_use_error(folder: Path, holder: str, what: str = "run") -> CaseError:
     return CaseError(
-        f"run folder {str(folder)!r} is in use by another edem run ({holder}); wait for it "
-        "to end, or choose another folder with --out"
+        f"{what} folder {str(folder)!r} is in use by another edem {what} ({holder}); wait "
+        "for it to end, or choose another folder with --out"
     )
 
 
-def holder(folder: Path) -> str | None:
+def holder(folder: Path, name: str = LOCK_FILE) -> str | None:
     """Who holds the folder's lock (the lock file's text), or None when nobody does."""
     try:
-        handle = open(folder / LOCK_FILE, encoding="utf-8")  # noqa: SIM115
+        handle = open(folder / name, encoding="utf-8")  # noqa: SIM115
     except OSError:
         return None
     with handle:
@@ -43,12 +43,13 @@ def holder(folder: Path) -> str | None:
         return None
 
 
-def _lock_soon(handle, tries: int = 5) -> None:
-    """The exclusive lock, tried a few times over a few tens of ms: holder()'s brief shared
-    probe of another starting run must not be taken for a running one."""
+def _lock_soon(handle, shared: bool = False, tries: int = 5) -> None:
+    """The lock, tried a few times over a few tens of ms: holder()'s brief shared probe of
+    another starting run must not be taken for a running one."""
+    kind = fcntl.LOCK_SH if shared else fcntl.LOCK_EX
     for attempt in range(tries):
         try:
-            fcntl.flock(handle.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            fcntl.flock(handle.fileno(), kind | fcntl.LOCK_NB)
             return
         except BlockingIOError:
             if attempt == tries - 1:
@@ -63,25 +64,29 @@ class RunLock:
         self.handle = handle
 
     @classmethod
-    def take(cls, folder: Path) -> RunLock:
-        """Create `folder` if needed and lock it; CaseError (exit 2: a bad output location,
-        nothing written) if another process holds it or it cannot be created or written."""
+    def take(
+        cls, folder: Path, name: str = LOCK_FILE, what: str = "run", shared: bool = False
+    ) -> RunLock:
+        """Create `folder` if needed and lock it (through its file `name`); CaseError (exit
+        2: a bad output location, nothing written) if another process holds it or it cannot
+        be created or written. A `shared` lock admits other shared holders (the array tasks
+        of one batch sweep) and refuses an exclusive one; the file names its latest holder."""
         where = repr(str(folder))
         try:
             folder.mkdir(parents=True, exist_ok=True)
-            handle = open(folder / LOCK_FILE, "a+", encoding="utf-8")  # noqa: SIM115
+            handle = open(folder / name, "a+", encoding="utf-8")  # noqa: SIM115
         except OSError as exc:
             raise CaseError(
                 f"cannot create or write the run folder {where} ({exc.strerror}); choose "
                 "another folder with --out"
             ) from None
         try:
-            _lock_soon(handle)
+            _lock_soon(handle, shared)
         except BlockingIOError:
             handle.seek(0)
             text = handle.read().strip() or "an unknown process"
             handle.close()
-            raise in_use_error(folder, text) from None
+            raise in_use_error(folder, text, what) from None
         try:
             handle.seek(0)
             handle.truncate()

@@ -1,0 +1,1 @@
+"""Parameter sweeps: `edem sweep` and `edem sweep-collect` (README, "Parameter sweeps")."""
