@@ -3,8 +3,11 @@
     python -m edem_cli.perf.sweep                    # 64 runs, 1 and 2 workers, 3 repeats
     python -m edem_cli.perf.sweep --runs 16 --repeats 1
 
-Measured, with the numba cache warm (a first run compiles it; the sweep's run processes then
-load the kernels from the cache, as every later run does):
+Measured:
+  0. once, a run of the benchmark case with an empty numba cache (NUMBA_CACHE_DIR in the
+     scratch folder): what the first run after an install pays to compile the kernels, which
+     every later process, a sweep's run processes included, loads from the cache instead;
+then with that cache warm:
   1. start-up: `python -c "import edem_cli"` and the wall time of `edem run` of a two-particle
      case with 0 steps (imports, kernels loaded from the cache, build, step-0 files);
   2. one run of the benchmark case (two spinning ellipsoids colliding above a floor,
@@ -18,6 +21,7 @@ of one invocation.
 from __future__ import annotations
 
 import argparse
+import os
 import statistics
 import subprocess
 import sys
@@ -61,9 +65,9 @@ velocity = [-0.5, -0.05, 0.0]
 """
 
 
-def _timed(command: list[str], cwd: Path) -> float:
+def _timed(command: list[str], cwd: Path, env: dict | None = None) -> float:
     started = time.perf_counter()
-    subprocess.run(command, cwd=cwd, check=True, capture_output=True)
+    subprocess.run(command, cwd=cwd, check=True, capture_output=True, env=env)
     return time.perf_counter() - started
 
 
@@ -85,7 +89,8 @@ def main() -> None:
         (root / "s.toml").write_text(
             f'case = "case.toml"\n[grid]\n"contact.friction" = {frictions}\n', encoding="utf-8"
         )
-        _timed(_edem("run", "case.toml", "--out", "warm"), root)  # compiles or loads the cache
+        cache = dict(os.environ, NUMBA_CACHE_DIR=str(root / "numba-cache"))
+        cold = _timed(_edem("run", "case.toml", "--out", "cold"), root, cache)
         times: dict[str, list[float]] = {}
         for repeat in range(args.repeats):
             order = ["import", "start", "run", "sweep1", "sweep2"]
@@ -98,9 +103,10 @@ def main() -> None:
                     "sweep1": _edem("sweep", "s.toml", "--workers", "1", "--out", f"s-{tag}"),
                     "sweep2": _edem("sweep", "s.toml", "--workers", "2", "--out", f"s-{tag}"),
                 }[name]
-                times.setdefault(name, []).append(_timed(command, root))
+                times.setdefault(name, []).append(_timed(command, root, cache))
     median = {name: statistics.median(values) for name, values in times.items()}
     run = median["run"]
+    print(f"  edem run, {STEPS} steps, cold cache {cold:.2f} s (compiles the kernels)")
     print(f"  import edem_cli.runner           {median['import']:.2f} s")
     print(f"  edem run, 0 steps (start-up)     {median['start']:.2f} s")
     print(f"  edem run, {STEPS} steps            {run:.2f} s")

@@ -4,14 +4,17 @@ hook (`--hook FILE.py:FUNCTION`, called with the run folder, returning named sca
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 from pathlib import Path
 
 from edem_cli.errors import CaseError
-from edem_cli.io.atomic import write_atomically
-from edem_cli.sweep.summary import REDUCTIONS, collected_value, load_hook, read_summary
+from edem_cli.sweep.summary import (
+    REDUCTIONS,
+    collected_value,
+    load_hook,
+    read_summary,
+    write_table,
+)
 
 
 def parse_column(spec: str) -> tuple[str, str, str | None]:
@@ -60,15 +63,12 @@ def add_columns(out: Path, columns: list[str], hooks: list[str]) -> tuple[Path, 
     error = header.index("error")
     keep = [j for j, name in enumerate(header) if name not in added and j != error]
     new_header = [header[j] for j in keep] + list(added) + ["error"]
-    text = io.StringIO()
-    writer = csv.writer(text, lineterminator="\n")
-    writer.writerow(new_header)
+    cells = []
     for i, row in enumerate(table):
-        cells = [row[j] for j in keep]
+        added_cells = []
         for name in added:
             value = added[name].get(i, math.nan)
-            cells.append("" if math.isnan(value) else repr(value))
-        writer.writerow([*cells, row[error]])
-    path = out / "sweep.csv"
-    write_atomically(path, lambda temporary: temporary.write_text(text.getvalue(), "utf-8"))
+            added_cells.append("" if math.isnan(value) else repr(value))
+        cells.append([*(row[j] for j in keep), *added_cells, row[error]])
+    path = write_table(out, new_header, cells)
     return path, list(added)

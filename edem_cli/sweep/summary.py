@@ -57,7 +57,7 @@ def _up(case_toml: str) -> np.ndarray:
     return -gravity / size if size > 0 else np.array([0.0, 0.0, 1.0])
 
 
-def final_scalars(folder: Path) -> dict[str, float]:
+def final_scalars(folder: Path) -> dict[str, float | int]:
     """SCALARS of the last complete frame of a run folder's trajectory (NaN if unreadable)."""
     scalars = dict.fromkeys(SCALARS, math.nan)
     try:
@@ -84,7 +84,10 @@ def final_scalars(folder: Path) -> dict[str, float]:
         scalars["overlap_max"] = float(overlaps[-1]) if overlaps.size else math.nan
     except OSError:
         pass
-    return {name: float(value) for name, value in scalars.items()}
+    scalars = {name: float(value) for name, value in scalars.items()}
+    if not math.isnan(scalars["steps"]):
+        scalars["steps"] = int(scalars["steps"])
+    return scalars
 
 
 def collected_value(folder: Path, path: str, reduction: str | None) -> float:
@@ -153,12 +156,18 @@ def rows(sweep: Sweep, records: list[RunRecord], extra: dict[str, dict[str, floa
 
 
 def write_summary(out: Path, sweep: Sweep, records: list[RunRecord], extra=None) -> Path:
-    """Write DIR/sweep.csv (whole, atomically) and DIR/sweep.parquet if pyarrow is there."""
+    """Write the sweep's table from its run records (write_table)."""
     header, table = rows(sweep, records, extra or {})
+    return write_table(out, header, [[_cell(value) for value in row] for row in table])
+
+
+def write_table(out: Path, header: list[str], table: list[list[str]]) -> Path:
+    """Write DIR/sweep.csv (whole, atomically) and, if pyarrow is installed, the same table
+    as DIR/sweep.parquet (a column of numbers typed as integers or floats, empty cells null)."""
     text = io.StringIO()
     writer = csv.writer(text, lineterminator="\n")
     writer.writerow(header)
-    writer.writerows([_cell(value) for value in row] for row in table)
+    writer.writerows(table)
     path = out / "sweep.csv"
     write_atomically(path, lambda temporary: temporary.write_text(text.getvalue(), "utf-8"))
     if importlib.util.find_spec("pyarrow") is not None:
@@ -166,17 +175,21 @@ def write_summary(out: Path, sweep: Sweep, records: list[RunRecord], extra=None)
     return path
 
 
-def _write_parquet(path: Path, header: list[str], table: list[list]) -> None:
+def _typed(cells: list[str]) -> list:
+    """A column's cells as ints, else floats, else the text (empty cells None)."""
+    for kind in (int, float):
+        try:
+            return [kind(cell) if cell != "" else None for cell in cells]
+        except ValueError:
+            continue
+    return [cell if cell != "" else None for cell in cells]
+
+
+def _write_parquet(path: Path, header: list[str], table: list[list[str]]) -> None:
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    columns = {}
-    for j, name in enumerate(header):
-        values = [row[j] for row in table]
-        try:
-            columns[name] = pa.array(values)
-        except (pa.ArrowInvalid, pa.ArrowTypeError):  # mixed types: as sweep.csv shows them
-            columns[name] = pa.array([_cell(v) for v in values])
+    columns = {name: pa.array(_typed([row[j] for row in table])) for j, name in enumerate(header)}
     write_atomically(path, lambda temporary: pq.write_table(pa.table(columns), temporary))
 
 

@@ -113,7 +113,7 @@ def test_the_summary_holds_the_swept_keys_and_the_final_state(swept):
         assert float(row["energy_kinetic_translational"]) == float(
             file["frames/energy/kinetic_translational"][-1]
         )
-        assert int(float(row["steps"])) == int(file["frames/step"][-1]) == 550
+        assert int(row["steps"]) == int(file["frames/step"][-1]) == 550
     centre = mass @ position / mass.sum()
     assert float(row["com_z"]) == pytest.approx(centre[2], rel=1e-12)
     assert float(row["height_mean"]) == pytest.approx(position[:, 2].mean(), rel=1e-12)
@@ -198,24 +198,29 @@ def test_collect_adds_dataset_and_hook_columns_and_plots(swept, tmp_path):
 
 def _long_sweep(root: Path) -> None:
     write(
-        root / "base.toml", colliding_case(steps=60000, output_every=2000, checkpoint_every=100000)
+        root / "base.toml", colliding_case(steps=100000, output_every=5000, checkpoint_every=10**6)
     )
-    write(root / "long.toml", 'case = "base.toml"\n[grid]\n"contact.friction" = [0.1, 0.2]\n')
+    write(root / "long.toml", f'case = "base.toml"\n[grid]\n"contact.friction" = {FRICTIONS}\n')
+
+
+FRICTIONS = [0.1, 0.2, 0.3]
 
 
 def test_an_interrupted_sweep_resumes_bit_for_bit_and_a_second_sweep_is_refused(tmp_path):
+    """One worker: SIGTERM while the first run steps stops it at a checkpoint and starts no
+    other; --resume continues it (bit for bit as a straight run) and runs the rest."""
     _long_sweep(tmp_path)
     out = tmp_path / "runs" / "long"
-    first = start_edem(tmp_path, "sweep", "long.toml", "--workers", "2")
+    first = start_edem(tmp_path, "sweep", "long.toml", "--workers", "1")
     try:
-        wait_for(
-            lambda: all((out / f"long-00{i}" / "trajectory.h5").exists() for i in (0, 1)),
-            120,
-            "both runs to start",
+        wait_for(lambda: (out / "long-000" / "trajectory.h5").exists(), 120, "the first run")
+        second, task = run_many(
+            [
+                (tmp_path, ["sweep", "long.toml", "--resume"]),
+                (tmp_path, ["sweep", "long.toml", "--index", "1"]),
+            ]
         )
-        second = run_edem(tmp_path, "sweep", "long.toml", "--resume")
         assert_bad_input(second, "in use by another edem sweep", "pid")
-        task = run_edem(tmp_path, "sweep", "long.toml", "--index", "0")
         assert_bad_input(task, "in use by another edem sweep")
         first.send_signal(signal.SIGTERM)
         _, stderr = first.communicate(timeout=120)
@@ -223,24 +228,27 @@ def test_an_interrupted_sweep_resumes_bit_for_bit_and_a_second_sweep_is_refused(
         first.kill()
     assert first.returncode == 130, stderr
     assert "Traceback" not in stderr
-    assert {row["status"] for row in _table(out)} <= {"interrupted", "pending"}
+    assert [row["status"] for row in _table(out)] == ["interrupted", "pending", "pending"]
+    assert not (out / "long-001").exists()
     again = run_edem(tmp_path, "sweep", "long.toml")
     assert_bad_input(again, "already holds a sweep", "--resume")
     resumed = run_edem(tmp_path, "sweep", "long.toml", "--resume")
     assert resumed.returncode == 0, describe(resumed)
-    assert [row["status"] for row in _table(out)] == ["done", "done"]
-    by_hand = run_many(
-        [
-            (
-                tmp_path,
-                ["run", "base.toml", "--out", f"straight/{i}", "--set", f"contact.friction={mu}"],
-            )
-            for i, mu in enumerate((0.1, 0.2))
-        ]
+    assert [row["status"] for row in _table(out)] == ["done"] * 3
+    log = (out / ".sweep" / "logs" / "long-000.txt").read_text()
+    assert log.count("$ ") == 2 and log.splitlines()[-1].startswith("done")
+    assert "--resume" in [line for line in log.splitlines() if line.startswith("$ ")][1]
+    straight = run_edem(
+        tmp_path,
+        "run",
+        "base.toml",
+        "--out",
+        "straight",
+        "--set",
+        f"contact.friction={FRICTIONS[0]}",
     )
-    assert all(r.returncode == 0 for r in by_hand)
-    for i in range(2):
-        assert_runs_identical(tmp_path / "straight" / str(i), out / f"long-00{i}")
+    assert straight.returncode == 0, describe(straight)
+    assert_runs_identical(tmp_path / "straight", out / "long-000")
 
 
 def test_the_core_install_runs_sweeps_without_dask(tmp_path):
@@ -260,3 +268,19 @@ def test_the_core_install_runs_sweeps_without_dask(tmp_path):
     assert local.returncode == 0, describe(local)
     remote = edem("sweep", "s.toml", "--out", "other", "--scheduler", "tcp://127.0.0.1:1")
     assert_bad_input(remote, "pip install 'edem[dask]'")
+
+
+def test_the_parquet_table_holds_what_the_csv_holds(swept):
+    """sweep.parquet (written when pyarrow is installed) has the csv's columns and values."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    root, _, _ = swept
+    folder = root / "runs" / "study"
+    table = pq.read_table(folder / "sweep.parquet").to_pylist()
+    rows = _table(folder)
+    assert [row["run"] for row in table] == [row["run"] for row in rows]
+    for parquet_row, csv_row in zip(table, rows, strict=True):
+        assert parquet_row["status"] == csv_row["status"]
+        assert parquet_row["exit_code"] == int(csv_row["exit_code"])
+        if csv_row["status"] == "done":
+            value = parquet_row["energy_kinetic_translational"]
+            assert value == float(csv_row["energy_kinetic_translational"])

@@ -56,7 +56,8 @@ def test_a_sweep_on_a_local_cluster_equals_separate_runs(tmp_path):
 
 
 def _dask(root: Path, *args: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "distributed.cli." + args[0], *args[1:]]
+    """`dask scheduler ...` or `dask worker ...`: Dask's own command line, in this venv."""
+    command = [str(Path(sys.executable).parent / "dask"), *args]
     return subprocess.Popen(command, cwd=root, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
@@ -86,7 +87,7 @@ def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path):
     processes = [
         _dask(
             tmp_path,
-            "dask_scheduler",
+            "scheduler",
             "--scheduler-file",
             str(file),
             "--port",
@@ -101,7 +102,7 @@ def test_a_sweep_survives_a_worker_killed_mid_run(tmp_path):
         workers = [
             _dask(
                 tmp_path,
-                "dask_worker",
+                "worker",
                 address,
                 "--nthreads",
                 "1",

@@ -10,7 +10,7 @@ MICRON = 1e-6
 
 def _solve(order):
     semi = np.array([[2, 1, 1], [1, 1, 1], [1.5, 1, 0.8]], float)[order] * MICRON
-    position = np.array([[0, 0, 0], [3.3, 0, 0], [-1.5, 2.4, 0]], float)[order] * MICRON
+    position = np.array([[0, 0, 0], [3.8, 0, 0], [-1.5, 2.8, 0]], float)[order] * MICRON
     quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (3, 1))
     solver = InducedCharge(
         semi,
