@@ -20,6 +20,7 @@ from edem_cli.sweep.run import (
     run_local,
 )
 from edem_cli.sweep.spec import Sweep, load_sweep, validate_points
+from edem_cli.sweep.summary import SCALARS
 
 
 def _listing(sweep: Sweep) -> str:
@@ -53,6 +54,18 @@ class _RunProgress:
             self.bar.stop()
 
 
+def _check_plot(sweep: Sweep, column: str | None, against: str | None) -> None:
+    """Refuse a --plot column or --plot-against key that sweep.csv will not have, before
+    any run (a typo found after a long sweep costs the whole sweep)."""
+    header = ["exit_code", *sweep.swept_keys, "wall_s", *SCALARS]
+    for name, option in ((column, "--plot"), (against, "--plot-against")):
+        if name is not None and name not in header:
+            raise CaseError(
+                f"{option} {name!r}: not a column of the sweep's summary; the allowed values "
+                f"are {', '.join(header)} (sweep-collect --plot draws collected columns)"
+            )
+
+
 def sweep(
     sweep_file: Path,
     out: Path | None,
@@ -73,6 +86,7 @@ def sweep(
         raise CaseError(f"--threads-per-run {threads_per_run}: give 1 or more threads")
     if emit is not None and emit not in batch.SCHEDULERS:
         raise CaseError(f"--emit {emit!r}: the allowed values are {', '.join(batch.SCHEDULERS)}")
+    _check_plot(loaded, *plot)
     problems = validate_points(loaded) if index is None else []
     if problems:
         shown = "\n".join(problems[:10])

@@ -8,10 +8,12 @@ no partial one, and resumes bit for bit."""
 
 from __future__ import annotations
 
+import os
 import resource
 import signal
 import subprocess
 import time
+from pathlib import Path
 
 import h5py
 import pytest
@@ -120,6 +122,21 @@ def test_a_folder_that_cannot_be_created_is_bad_input(tmp_path):
     (tmp_path / "file").write_text("not a folder\n")
     result = run_edem(tmp_path, "run", "case.toml", "--out", "file/run")
     _assert_one_line_error(result, 2, "file/run")
+
+
+def test_a_read_only_output_location_is_bad_input(tmp_path):
+    """A folder where nothing may be written: a read-only folder (root writes anywhere, so
+    as root a folder of sysfs, which refuses new entries to everyone)."""
+    write(tmp_path / "case.toml", tumbling_case(steps=20, output_every=10))
+    if os.geteuid() == 0:
+        out = Path("/sys/edem-read-only-test/run")
+    else:
+        locked = tmp_path / "locked"
+        locked.mkdir(mode=0o555)
+        out = locked / "run"
+    result = run_edem(tmp_path, "run", "case.toml", "--out", out)
+    _assert_one_line_error(result, 2, str(out.parent), "cannot create or write")
+    assert not out.exists()
 
 
 def _limit_file_size(limit: int):

@@ -284,3 +284,22 @@ def test_the_parquet_table_holds_what_the_csv_holds(swept):
         if csv_row["status"] == "done":
             value = parquet_row["energy_kinetic_translational"]
             assert value == float(csv_row["energy_kinetic_translational"])
+
+
+@pytest.mark.parametrize(
+    "options, fragments",
+    [
+        (["nothing.toml"], ["sweep file", "does not exist"]),
+        (["s.toml", "--emit", "lsf"], ["--emit", "slurm, pbs"]),
+        (["s.toml", "--threads-per-run", "0"], ["--threads-per-run"]),
+        (["s.toml", "--plot", "energy_kinetik"], ["--plot", "energy_kinetic_translational"]),
+        (["s.toml", "--plot-against", "friction"], ["--plot-against", "contact.friction"]),
+        (["s.toml", "--index", "7"], ["--index 7", "runs 0 to 1"]),
+    ],
+)
+def test_bad_sweep_options_are_bad_input_and_run_nothing(tmp_path, options, fragments):
+    write(tmp_path / "base.toml", colliding_case())
+    write(tmp_path / "s.toml", 'case = "base.toml"\n[grid]\n"contact.friction" = [0.1, 0.2]\n')
+    result = run_edem(tmp_path, "sweep", *options)
+    assert_bad_input(result, *fragments)
+    assert not any((tmp_path / "runs").glob("*/s-*"))
