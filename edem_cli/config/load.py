@@ -68,14 +68,14 @@ def parse_toml(text: str, source: str) -> dict:
     return data
 
 
-def read_case_data(path: Path) -> dict:
-    """Raw TOML data of a case file."""
+def read_case_data(path: Path, kind: str = "case file") -> dict:
+    """Raw TOML data of a case file (or of another TOML input, named `kind` in messages)."""
     try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
-        raise CaseError(f"case file {str(path)!r} does not exist") from None
+        raise CaseError(f"{kind} {str(path)!r} does not exist") from None
     except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise CaseError(f"case file {str(path)!r} cannot be read: {exc}") from None
+        raise CaseError(f"{kind} {str(path)!r} cannot be read: {exc}") from None
     return parse_toml(text, str(path))
 
 

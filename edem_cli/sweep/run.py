@@ -24,6 +24,7 @@ from edem_cli.sweep.execute import (
     read_record,
     run_point,
     state_folder,
+    write_record,
 )
 from edem_cli.sweep.spec import Sweep, load_sweep
 from edem_cli.sweep.summary import write_summary
@@ -177,8 +178,6 @@ def run_dask(
             except Exception as exc:
                 point = todo[futures.index(future)]
                 record = RunRecord(point.name, point.index, "failed", None, 0.0, str(exc))
-                from edem_cli.sweep.execute import write_record
-
                 write_record(out, record)
             if progress is not None:
                 progress(record, done, len(sweep.points))

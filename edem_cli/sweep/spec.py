@@ -27,7 +27,7 @@ from typing import Any
 
 import tomli_w
 
-from edem_cli.config.load import load_case, parse_toml
+from edem_cli.config.load import load_case, read_case_data
 from edem_cli.config.models import RUN_NAME_PATTERN
 from edem_cli.errors import CaseError
 
@@ -177,13 +177,7 @@ def load_sweep(path: Path) -> Sweep:
     """Read and expand a sweep file (CaseError naming the key for anything wrong); the runs'
     cases are not validated here (validate_points)."""
     source = str(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise CaseError(f"sweep file {source!r} does not exist") from None
-    except (IsADirectoryError, PermissionError, UnicodeDecodeError) as exc:
-        raise CaseError(f"sweep file {source!r} cannot be read: {exc}") from None
-    data = parse_toml(text, source)
+    data = read_case_data(path, "sweep file")
     unknown = [key for key in data if key not in KEYS]
     if unknown:
         raise CaseError(
