@@ -39,7 +39,6 @@ as an event too.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from edem_cli.kernels.pair_gap import pair_gaps
 from edem_cli.kernels.quaternion import rotation_matrices
@@ -63,6 +62,9 @@ def close_pairs(position, quaternion, semi_axes, radius, margin=None):
     grown = radius + margin
     pairs = np.empty((0, 2), dtype=np.int64)
     if position.shape[0] > 1:
+        # scipy.spatial costs most of a second to import: only runs that solve need it.
+        from scipy.spatial import cKDTree
+
         pairs = cKDTree(position).query_pairs(2.0 * grown.max(), output_type="ndarray")
     if pairs.size:
         reach = np.linalg.norm(position[pairs[:, 1]] - position[pairs[:, 0]], axis=1)
@@ -82,6 +84,8 @@ def nearest_gaps(position, quaternion, semi_axes, radius) -> np.ndarray:
     count = position.shape[0]
     if count < 2:
         return np.full(count, np.inf)
+    from scipy.spatial import cKDTree
+
     distance, neighbour = cKDTree(position).query(position, k=min(count, NEIGHBOURS + 1))
     sphere_gap = distance[:, 1:] - radius[:, None] - radius[neighbour[:, 1:]]
     # pairs whose bounding spheres overlap take their exact gap instead

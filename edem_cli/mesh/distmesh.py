@@ -14,7 +14,6 @@ give the same bits.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull
 
 from edem_cli.mesh.geometry import project_to_ellipsoid
 
@@ -59,6 +58,8 @@ def spiral_nodes(semi: np.ndarray, n: int) -> np.ndarray:
 def hull_triangles(p: np.ndarray) -> np.ndarray:
     """Convex-hull triangles (T, 3) int64 of surface nodes, each turned counter-clockwise seen
     from outside (Qhull's facet order is arbitrary; its facet planes point outward)."""
+    from scipy.spatial import ConvexHull  # most of a second to import: only when meshing
+
     hull = ConvexHull(p)
     if hull.vertices.size != len(p):
         raise RuntimeError("mesh: a node fell off the convex hull (nodes not on the surface?)")
