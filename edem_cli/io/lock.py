@@ -77,7 +77,7 @@ class RunLock:
             handle = open(folder / name, "a+", encoding="utf-8")  # noqa: SIM115
         except OSError as exc:
             raise CaseError(
-                f"cannot create or write the run folder {where} ({exc.strerror}); choose "
+                f"cannot create or write the {what} folder {where} ({exc.strerror}); choose "
                 "another folder with --out"
             ) from None
         try:
@@ -98,7 +98,7 @@ class RunLock:
         except OSError as exc:
             handle.close()
             raise CaseError(
-                f"cannot write the run folder {where} ({exc.strerror}); choose another "
+                f"cannot write the {what} folder {where} ({exc.strerror}); choose another "
                 "folder with --out"
             ) from None
         return cls(handle)

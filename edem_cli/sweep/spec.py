@@ -188,6 +188,11 @@ def load_sweep(path: Path) -> Sweep:
             f'{source}: case = "<base case file>" is required (a path relative to the sweep file)'
         )
     case = (path.parent / data["case"]).resolve()
+    if not case.is_file():
+        raise CaseError(
+            f"{source}: the base case {data['case']!r} ({case}) does not exist; case is a path "
+            "relative to the sweep file"
+        )
     template = data.get("name")
     if template is not None and not isinstance(template, str):
         raise CaseError(f'{source}: name is a run-name template, for example name = "q{{...}}"')

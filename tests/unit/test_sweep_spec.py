@@ -113,3 +113,10 @@ def test_every_point_is_validated_as_edem_run_would(tmp_path):
     assert len(problems) == 1
     assert "run 1 (study-001)" in problems[0]
     assert "contact.restitution" in problems[0]
+
+
+def test_a_missing_base_case_is_named_once(tmp_path):
+    path = tmp_path / "s.toml"
+    path.write_text('case = "nowhere.toml"\n[grid]\n"a.b" = [1, 2]\n', encoding="utf-8")
+    with pytest.raises(CaseError, match=r"'nowhere\.toml'.*does not exist"):
+        load_sweep(path)
