@@ -132,6 +132,7 @@ def test_a_render_of_one_ellipsoid_along_x_has_its_proportions(tmp_path, view, r
         assert width / height == pytest.approx(ratio, rel=0.06)
 
 
+@pytest.mark.slow
 def test_render_colours_follow_the_attribute_and_bad_options_are_refused(tmp_path):
     write(tmp_path / "case.toml", case_text(name="two", steps=0, particles=[
         particle(semi_axes=[B] * 3, position=[0.0, 0.0, 0.0], velocity=[0.0, 0.0, 0.0]),

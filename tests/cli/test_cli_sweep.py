@@ -136,6 +136,7 @@ def test_dry_run_lists_and_validates_every_point_and_runs_nothing(tmp_path):
     assert not (tmp_path / "runs").exists()
 
 
+@pytest.mark.slow
 def test_a_batch_array_run_by_hand_gives_the_same_runs(swept, tmp_path):
     """The emitted SLURM script, run once per index with SLURM_ARRAY_TASK_ID set."""
     root, _, _ = swept
@@ -206,6 +207,7 @@ def _long_sweep(root: Path) -> None:
 FRICTIONS = [0.1, 0.2, 0.3]
 
 
+@pytest.mark.slow
 def test_an_interrupted_sweep_resumes_bit_for_bit_and_a_second_sweep_is_refused(tmp_path):
     """One worker: SIGTERM while the first run steps stops it at a checkpoint and starts no
     other; --resume continues it (bit for bit as a straight run) and runs the rest."""

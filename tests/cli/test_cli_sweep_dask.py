@@ -41,6 +41,7 @@ def _by_hand(root: Path, frictions) -> None:
     assert all(r.returncode == 0 for r in results), [describe(r) for r in results]
 
 
+@pytest.mark.slow
 def test_a_sweep_on_a_local_cluster_equals_separate_runs(tmp_path):
     write(tmp_path / "base.toml", colliding_case())
     write(tmp_path / "s.toml", 'case = "base.toml"\n[grid]\n"contact.friction" = [0.1, 0.2]\n')

@@ -159,6 +159,7 @@ def test_direct_solution_matches_a_dense_solve():
     assert np.abs(sol.force[2] - expected).max() < 1e-6 * np.abs(expected).max()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("backend", BACKENDS.names())
 def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
     """Every registered backend (bem/registry.py) gives the direct backend's solution: to

@@ -82,6 +82,7 @@ def test_two_sphere_force_matches_the_series_down_to_a_hundredth_of_a_radius(kap
     assert worst < 0.01
 
 
+@pytest.mark.slow
 def test_the_default_backend_meets_the_series_too():
     """The worst case above (kappa_p = 10, opposite charges) with backend "auto" (two-level
     sums, bem/clusters.py) instead of exact direct sums: still within 1% of F_c (at the
@@ -99,6 +100,7 @@ def test_the_default_backend_meets_the_series_too():
     assert worst < 0.01
 
 
+@pytest.mark.slow
 def test_like_charges_start_to_attract_at_the_gap_the_series_gives():
     """kappa_p = 10, q and 0.2 q: repulsive far apart, attractive close in; the series puts
     the sign change at 0.2380 a. edem's force must have changed sign within 2% of it."""

@@ -24,6 +24,8 @@ from test_electrostatics_run import datasets
 
 from edem_cli.bem.induced_charge import InducedCharge
 
+pytestmark = pytest.mark.slow  # about 80 s with its runs: CI time
+
 STEPS, STOP = 1200, 437
 FIELD = [0.0, 0.0, 1.0e5]
 CASE = f"""

@@ -122,6 +122,7 @@ def test_solutions_agree_across_backends(backend):
     assert abs(a.energy - b.energy) <= 1e-6 * abs(a.energy)
 
 
+@pytest.mark.slow
 def test_gmres_matches_dense_solve():
     """The preconditioned, warm-started GMRES solution equals a dense solve of the assembled
     operator (columns from unit vectors), including refined patches."""

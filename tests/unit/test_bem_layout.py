@@ -2,6 +2,7 @@
 are listed (refinement picks the same patches), and bodies with nothing to mesh are handled."""
 
 import numpy as np
+import pytest
 
 from edem_cli.bem.induced_charge import InducedCharge
 
@@ -27,6 +28,7 @@ def _solve(order):
     return solution.force[inverse], solution.torque[inverse], solution.energy
 
 
+@pytest.mark.slow
 def test_body_order_does_not_change_the_solution():
     """Shapes sorted differently from the bodies (np.unique orders shapes) must not mix up
     which coarse patches are refined."""
