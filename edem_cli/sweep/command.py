@@ -20,7 +20,7 @@ from edem_cli.sweep.run import (
     run_local,
 )
 from edem_cli.sweep.spec import Sweep, load_sweep, validate_points
-from edem_cli.sweep.summary import SCALARS
+from edem_cli.sweep.summary import columns
 
 
 def _listing(sweep: Sweep) -> str:
@@ -57,7 +57,7 @@ class _RunProgress:
 def _check_plot(sweep: Sweep, column: str | None, against: str | None) -> None:
     """Refuse a --plot column or --plot-against key that sweep.csv will not have, before
     any run (a typo found after a long sweep costs the whole sweep)."""
-    header = ["exit_code", *sweep.swept_keys, "wall_s", *SCALARS]
+    header = [c for c in columns(sweep.swept_keys) if c not in ("run", "status", "error")]
     for name, option in ((column, "--plot"), (against, "--plot-against")):
         if name is not None and name not in header:
             raise CaseError(

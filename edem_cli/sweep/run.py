@@ -79,11 +79,13 @@ class _Summary:
             self.written = time.monotonic()
 
 
-def _to_run(out: Path, sweep: Sweep, resume: bool):
-    """The points still to run: all of them, or with --resume those not done."""
-    if not resume:
-        return list(sweep.points)
-    return [p for p in sweep.points if read_record(out, p).status != "done"]
+def _start(out: Path, sweep: Sweep, resume: bool) -> tuple[_Summary, list, int]:
+    """The summary writer (sweep.csv written once now), the points still to run (all of
+    them, or with --resume those not done) and how many are done already."""
+    summary = _Summary(out, sweep)
+    todo = [p for p in sweep.points if not resume or read_record(out, p).status != "done"]
+    summary(force=True)
+    return summary, todo, len(sweep.points) - len(todo)
 
 
 def run_local(
@@ -96,8 +98,7 @@ def run_local(
 ) -> list[RunRecord]:
     """Every point through a pool of `workers` run processes. SIGINT or SIGTERM stops the
     runs at their checkpoints (they end 'interrupted') and starts no more."""
-    summary = _Summary(out, sweep)
-    todo = _to_run(out, sweep, resume)
+    summary, todo, done = _start(out, sweep, resume)
     live = LiveRuns()
     previous = {}
 
@@ -106,8 +107,6 @@ def run_local(
 
     for sig in (signal.SIGINT, signal.SIGTERM):
         previous[sig] = signal.signal(sig, stop)
-    done = len(sweep.points) - len(todo)
-    summary(force=True)
     try:
         with ThreadPoolExecutor(max_workers=workers) as pool:
             pending = {pool.submit(run_point, sweep, p, out, threads_per_run, live) for p in todo}
@@ -150,10 +149,7 @@ def run_dask(
         raise CaseError(
             "--scheduler needs Dask distributed, an optional extra: pip install 'edem[dask]'"
         ) from None
-    summary = _Summary(out, sweep)
-    todo = _to_run(out, sweep, resume)
-    done = len(sweep.points) - len(todo)
-    summary(force=True)
+    summary, todo, done = _start(out, sweep, resume)
     try:
         client = Client(address, timeout=30)
     except (OSError, TimeoutError) as exc:

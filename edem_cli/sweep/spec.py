@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import itertools
 import json
+import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -149,7 +150,7 @@ def _combinations(data: dict, source: str) -> list[dict[str, Any]]:
         raise CaseError(f"{source}: points are [[point]] tables of dotted case keys")
     count = len(explicit)
     if grid or zipped:
-        count += _product(len(v) for v in grid.values()) * (max(lengths.values(), default=1))
+        count += math.prod(len(v) for v in grid.values()) * (max(lengths.values(), default=1))
     if count == 0:
         raise CaseError(
             f"{source}: the sweep has no runs; give [grid] or [zip] lists, or [[point]] tables"
@@ -164,13 +165,6 @@ def _combinations(data: dict, source: str) -> list[dict[str, Any]]:
                 rows.append({**dict(zip(grid, combination, strict=True)), **zip_row})
     rows.extend(dict(p) for p in explicit)
     return rows
-
-
-def _product(numbers) -> int:
-    total = 1
-    for n in numbers:
-        total *= n
-    return total
 
 
 def load_sweep(path: Path) -> Sweep:

@@ -138,27 +138,28 @@ def _cell(value) -> str:
     return str(value)
 
 
-def rows(sweep: Sweep, records: list[RunRecord], extra: dict[str, dict[str, float]]):
-    """The table: a header and one row per run, in sweep order."""
-    added = list(dict.fromkeys(column for values in extra.values() for column in values))
-    header = ["run", "status", "exit_code", *sweep.swept_keys, "wall_s", *SCALARS, *added]
-    header.append("error")
+def columns(swept_keys: list[str]) -> list[str]:
+    """sweep.csv's header as `edem sweep` writes it (sweep-collect adds before error)."""
+    return ["run", "status", "exit_code", *swept_keys, "wall_s", *SCALARS, "error"]
+
+
+def rows(sweep: Sweep, records: list[RunRecord]) -> list[list]:
+    """One row per run, in sweep order, in the order of columns()."""
     table = []
     for point, record in zip(sweep.points, records, strict=True):
         cells = [record.run, record.status, record.exit_code]
         cells += [point.values.get(key) for key in sweep.swept_keys]
         cells.append(round(record.wall_s, 3) if record.status != "pending" else None)
         cells += [record.scalars.get(name) for name in SCALARS]
-        cells += [extra.get(record.run, {}).get(column) for column in added]
         cells.append(record.error)
         table.append(cells)
-    return header, table
+    return table
 
 
-def write_summary(out: Path, sweep: Sweep, records: list[RunRecord], extra=None) -> Path:
+def write_summary(out: Path, sweep: Sweep, records: list[RunRecord]) -> Path:
     """Write the sweep's table from its run records (write_table)."""
-    header, table = rows(sweep, records, extra or {})
-    return write_table(out, header, [[_cell(value) for value in row] for row in table])
+    table = [[_cell(value) for value in row] for row in rows(sweep, records)]
+    return write_table(out, columns(sweep.swept_keys), table)
 
 
 def write_table(out: Path, header: list[str], table: list[list[str]]) -> Path:
