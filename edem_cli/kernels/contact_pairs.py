@@ -22,7 +22,15 @@ from edem_cli.kernels.ellipsoid_pair import (
     SEPARATED,
     pair_contact_inverse,
 )
-from edem_cli.kernels.hertz import HISTORY, contact_force
+from edem_cli.kernels.hertz import (
+    DAMPING,
+    E_STAR,
+    FRICTION,
+    G_STAR,
+    HISTORY,
+    TANGENTIAL_DAMPING,
+    contact_force,
+)
 from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import to_body_frame
 
@@ -99,13 +107,9 @@ def _pair_forces_chunks(
     inverse_smallest,
     pair_mass,
     material,
-    e_star,
-    g_star,
-    tangential_damping,
+    law,
     box_length,
     periodic,
-    alpha,
-    mu,
     dt,
     model,
     tau1,
@@ -126,10 +130,10 @@ def _pair_forces_chunks(
     In: positions (N, 3) m, rotation rows (N, 9) or None (below), velocities (N, 3) m/s,
     inertial angular velocities (N, 3) rad/s, semi-axes and their inverses (N, 3) m and 1/m,
     bounding radii (N,) m, is_sphere (N,), 1 / smallest semi-axis (N,) 1/m, the reduced mass
-    m* of each pair (P,) kg (stages/contact.py), material indices (N,), E* and G* tables
-    (M, M) Pa (stiffness scale applied), sqrt(4 G*/E*) (M, M), box (3,) and periodic (3,) for
-    the minimum image, damping ratio alpha and friction coefficient mu per material pair
-    (M, M), dt s, friction model.
+    m* of each pair (P,) kg (stages/contact.py), material indices (N,), the law's table
+    (M, M, 5) per material pair (kernels/hertz.py law_table: E* and G* with the stiffness
+    scale applied, sqrt(4 G*/E*), alpha, mu), box (3,) and periodic (3,) for the minimum
+    image, dt s, friction model.
     In/out per pair: tau1, tau2 (warm starts), history (P, HISTORY) (kernels/hertz.py).
     In/out per pair: status (P,) int8, OVERLAPPING, SEPARATED or PATHOLOGICAL (UNSET after a
     list build). Out per pair: force and torque on j (P, 3) N and N m at the pair's place
@@ -264,14 +268,14 @@ def _pair_forces_chunks(
                     delta,
                     n,
                     v_rel,
-                    (history[p, 0], history[p, 1], history[p, 2], history[p, 3], history[p, 4]),
+                    (history[p, 0], history[p, 1], history[p, 2], history[p, 3]),
                     r_star,
-                    e_star[mi, mj],
-                    g_star[mi, mj],
-                    tangential_damping[mi, mj],
+                    law[mi, mj, E_STAR],
+                    law[mi, mj, G_STAR],
+                    law[mi, mj, TANGENTIAL_DAMPING],
                     pair_mass[p],
-                    alpha[mi, mj],
-                    mu[mi, mj],
+                    law[mi, mj, DAMPING],
+                    law[mi, mj, FRICTION],
                     dt,
                     model,
                 )

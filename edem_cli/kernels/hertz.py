@@ -14,12 +14,14 @@ v_n' = v_n / (1 + eta_N dt / (2 m*)). With v_n itself the realised e would be of
 first-order term in dt (0.7% at e = 0.2 and 200 steps per contact).
 
 Tangential, "spring" model (incremental Mindlin-Deresiewicz), with the stored elastic force
-F_s = -k_t u kept as the spring's displacement u, and the contact radius a' = sqrt(R* delta')
-of the last step (k_t is proportional to a):
+F_s = -k_t u kept as the spring's displacement u (k_t is proportional to the contact radius
+a = sqrt(R* delta)):
     k_t = 8 G* sqrt(R* delta),  eta_t = alpha sqrt((2/3) m* k_t) = eta_N sqrt(4 G*/E*);
-    u turned into the current tangent plane (length kept); when the contact grows (a > a')
-    u is scaled by a' / a, so that F_s stays; when it shrinks u stays, so that F_s is scaled
-    by a / a'; then u <- u + v_t dt (F_s <- F_s - k_t v_t dt);
+    u turned into the current tangent plane (length kept); when the contact grows (v_n > 0)
+    u is scaled by a' / a = sqrt(delta' / delta), so that F_s stays, with the overlap of the
+    last step delta' = delta - v_n dt (the overlap changes at the contact points' approach
+    speed: first order in dt, like the update of u itself); when it shrinks u stays, so that
+    F_s is scaled by a / a'; then u <- u + v_t dt (F_s <- F_s - k_t v_t dt);
     slip when |F_s| > mu F_n: F_s scaled to mu F_n and F_t = F_s (the spring alone);
     else F_t = F_s - eta_t v_t, scaled to mu F_n if longer.
 "sliding" model (the draft's eq. 2.36, regularised at small slip):
@@ -36,16 +38,25 @@ has no branch for it."""
 SPRING = 0
 """Friction law codes (contact_laws.FRICTION_LAWS): "spring" and "sliding"."""
 SLIDING = 1
-HISTORY = 5
+HISTORY = 4
 """Numbers kept per contact between steps: three of the friction law's own (the spring's
-displacement u, m, for "spring"), then the contact radius sqrt(R* delta) of the last step
-(m; zero: a new contact) and its approach speed v_n (m/s)."""
+displacement u, m, for "spring"), then the approach speed v_n of the last step (m/s; zero: a
+new contact). Four, not more: the history is read and written for every contact at every
+step, and each further number cost 4% of a sphere contact (issue-3 benchmark, case (a))."""
 
 
-@njit(cache=True)
-def tangential_damping_table(e_star, g_star):
-    """sqrt(4 G*/E*) per material pair (dimensionless): eta_T / eta_N of the spring model."""
-    return np.sqrt(4.0 * g_star / e_star)
+E_STAR, G_STAR, TANGENTIAL_DAMPING, DAMPING, FRICTION = range(5)
+"""Columns of the contact law's table per material pair (law_table)."""
+
+
+def law_table(e_star, g_star, damping, friction):
+    """(M, M, 5) per material pair: E*, G* (Pa), sqrt(4 G*/E*) = eta_T / eta_N of the spring
+    model, the damping ratio alpha and the friction coefficient mu (dimensionless). One table
+    with a pair's five numbers side by side: the kernels find them with one index computation
+    (five separate (M, M) tables cost 4% of a sphere contact in index arithmetic)."""
+    e_star = np.asarray(e_star, dtype=float)
+    columns = (e_star, g_star, np.sqrt(4.0 * np.asarray(g_star) / e_star), damping, friction)
+    return np.ascontiguousarray(np.stack(columns, axis=-1), dtype=float)
 
 
 @njit(cache=True, inline="always")
@@ -79,19 +90,20 @@ def contact_force(
 
     delta m; n unit 3-tuple from i to j; v_rel = v_C,i - v_C,j (m/s); history (HISTORY), zeros
     for a new contact; r_star m; e_star, g_star Pa; tangential_damping =
-    sqrt(4 G*/E*) (tangential_damping_table); m_star kg (the caller's, so that no division
+    sqrt(4 G*/E*) (law_table); m_star kg (the caller's, so that no division
     is spent on it here); alpha, mu of the pair's materials; dt s; model SPRING or SLIDING.
     Divisions and square roots are the cost of a contact: one square root, one more for the
-    damping, and a division only while the contact grows."""
+    damping, one division for the growth of the contact, and a square root more only in its
+    first steps (x >= 1e-2)."""
     root = np.sqrt(r_star * delta)  # the contact radius a = sqrt(R* delta)
     k_n = 4.0 / 3.0 * e_star * root
     k_t = 8.0 * g_star * root
     v_n = v_rel[0] * n[0] + v_rel[1] * n[1] + v_rel[2] * n[2]
     eta_n = alpha * np.sqrt(m_star * k_n)
-    if history[3] > 0.0:
+    if history[3] != 0.0:
         # The approach speed at the end of the step, from the step's change of v_n (velocity
         # Verlet: v_n - v_n(last step) = dt a_n, every force included).
-        f_n = max(k_n * delta + eta_n * (1.5 * v_n - 0.5 * history[4]), 0.0)
+        f_n = max(k_n * delta + eta_n * (1.5 * v_n - 0.5 * history[3]), 0.0)
     else:
         # First touch: the dashpot's own deceleration of the pair, implicitly (the elastic
         # force is still small; leaving it out keeps a pair that starts at rest exact).
@@ -103,12 +115,19 @@ def contact_force(
     if model == SPRING:
         # The spring's displacement u (F_s = -k_t u), turned into the tangent plane.
         u0, u1, u2 = _turned((history[0], history[1], history[2]), n)
-        if root > history[3] > 0.0:
-            # The contact grows: the stored force stays (new ground enters unstressed). When
-            # it shrinks, u stays and the force follows the stiffness (the contact radius),
-            # as in Mindlin & Deresiewicz's unloading at constant displacement.
-            grow = history[3] / root  # k_t' / k_t = a' / a
-            u0, u1, u2 = u0 * grow, u1 * grow, u2 * grow
+        # When the contact grows the stored force stays (new ground enters unstressed): u is
+        # scaled by a' / a = sqrt(1 - x), x = v_n dt / delta. When it shrinks (x = 0) u
+        # stays and the force follows the stiffness (the contact radius), as in Mindlin &
+        # Deresiewicz's unloading at constant displacement. Most steps have x < 1e-2, where
+        # the series to x^3 is exact to 4e-10 and spares a square root; no branch on the
+        # sign of v_n, which flips unpredictably in a packing (a mispredicted branch and a
+        # square root there cost 15% of a sphere contact).
+        x = max(v_n, 0.0) * dt / delta
+        if x < 1e-2:
+            grow = 1.0 - x * (0.5 + x * (0.125 + x * 0.0625))
+        else:
+            grow = np.sqrt(max(1.0 - x, 0.0))
+        u0, u1, u2 = u0 * grow, u1 * grow, u2 * grow
         u0, u1, u2 = u0 + vt0 * dt, u1 + vt1 * dt, u2 + vt2 * dt
         size2 = k_t * k_t * (u0 * u0 + u1 * u1 + u2 * u2)
         if size2 > limit * limit:
@@ -145,4 +164,4 @@ def contact_force(
         ft0 = ft1 = ft2 = np.nan
         kept = (0.0, 0.0, 0.0)
     force = (-f_n * n[0] + ft0, -f_n * n[1] + ft1, -f_n * n[2] + ft2)
-    return force, (kept[0], kept[1], kept[2], root, v_n), energy, sliding
+    return force, (kept[0], kept[1], kept[2], v_n), energy, sliding

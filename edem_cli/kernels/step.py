@@ -23,7 +23,14 @@ from numba import njit, prange
 from edem_cli.kernels import FUSED_MULTIPLY_ADD, argument_tuple
 from edem_cli.kernels.candidates import motion_squared
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows
-from edem_cli.kernels.hertz import HISTORY
+from edem_cli.kernels.hertz import (
+    DAMPING,
+    E_STAR,
+    FRICTION,
+    G_STAR,
+    HISTORY,
+    TANGENTIAL_DAMPING,
+)
 from edem_cli.kernels.integrate import drift_rotation, kick_rotation, kick_translation
 from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
@@ -102,11 +109,7 @@ def _pass_chunks(
     wall_point,
     wall_normal,
     wall_material,
-    e_star,
-    g_star,
-    tangential_damping,
-    alpha,
-    mu,
+    law,
     model,
     wall_history,
     wall_load,
@@ -199,14 +202,13 @@ def _pass_chunks(
                                 wall_history[n, wl, 1],
                                 wall_history[n, wl, 2],
                                 wall_history[n, wl, 3],
-                                wall_history[n, wl, 4],
                             ),
-                            e_star[mi, mw],
-                            g_star[mi, mw],
-                            tangential_damping[mi, mw],
+                            law[mi, mw, E_STAR],
+                            law[mi, mw, G_STAR],
+                            law[mi, mw, TANGENTIAL_DAMPING],
                             mass[n],
-                            alpha[mi, mw],
-                            mu[mi, mw],
+                            law[mi, mw, DAMPING],
+                            law[mi, mw, FRICTION],
                             dt,
                             model,
                         )

@@ -52,7 +52,7 @@ def wall_contact(
     depth, rn, support = wall_depth(x, r, s, point, normal)
     f = (0.0, 0.0, 0.0)
     t = (0.0, 0.0, 0.0)
-    history = (0.0, 0.0, 0.0, 0.0, 0.0)
+    history = (0.0, 0.0, 0.0, 0.0)
     u = 0.0
     if depth > 0.0:
         pp = (

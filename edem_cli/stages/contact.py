@@ -16,7 +16,7 @@ import numpy as np
 from edem_cli.errors import SimulationDiverged
 from edem_cli.kernels import contact_pairs as kernels
 from edem_cli.kernels.ellipsoid_pair import PATHOLOGICAL
-from edem_cli.kernels.hertz import tangential_damping_table
+from edem_cli.kernels.hertz import law_table
 from edem_cli.kernels.walls import wall_penetration
 from edem_cli.simulation import Simulation
 from edem_cli.stages import PARALLEL_FROM
@@ -63,7 +63,8 @@ class ContactStage:
         self.inverse_semi_axes = 1.0 / state.semi_axes
         self.rotation_reach = rotation_reach(state.semi_axes)
         """2 a_max per particle, 0 for spheres (m): the detect stage's motion bound."""
-        self.tangential_damping = tangential_damping_table(sim.e_star, sim.g_star)
+        self.law = law_table(sim.e_star, sim.g_star, sim.damping, sim.friction)
+        """E*, G*, sqrt(4 G*/E*), alpha and mu per material pair (M, M, 5)."""
         self.box = np.where(sim.periodic, sim.box_length, 1.0)
         self.max_overlap_fraction = MAX_OVERLAP_FRACTION
         self.largest_overlap_fraction = 0.0
@@ -168,13 +169,9 @@ class ContactStage:
             inverse_smallest=self.inverse_smallest,
             pair_mass=self.pair_mass,
             material=state.material,
-            e_star=sim.e_star,
-            g_star=sim.g_star,
-            tangential_damping=self.tangential_damping,
+            law=self.law,
             box_length=self.box,
             periodic=sim.periodic,
-            alpha=sim.damping,
-            mu=sim.friction,
             dt=sim.dt,
             model=sim.friction_model,
             tau1=contacts.tau1,

@@ -96,8 +96,8 @@ class ContactList:
             arrays["reference"] = np.full_like(arrays["reference"], np.nan)
             arrays["reference_quaternion"] = np.full((state.count, 4), np.nan)
         if arrays["history"].shape[-1] != HISTORY:
-            # A checkpoint of an edem before the incremental tangential law, whose history
-            # was a spring displacement: the tangential springs of its contacts start again.
+            # A checkpoint of an earlier edem with another history layout (a spring
+            # displacement alone, or with the contact radius): the contacts start again.
             arrays["history"] = np.zeros((arrays["history"].shape[0], HISTORY))
             arrays["wall_history"] = np.zeros((*arrays["wall_history"].shape[:2], HISTORY))
         contacts = cls(**arrays, rebuilds=rebuilds, largest_bounding=float(state.semi_axes.max()))
