@@ -16,6 +16,7 @@ from edem_cli.config import validate_case
 from edem_cli.kernels.candidates import motion_squared, within_skin_along_centre_line
 from edem_cli.kernels.overlap import contact_function
 from edem_cli.kernels.quaternion import multiply, rotation_matrix
+from edem_cli.perf.lattices import lattice_case
 from edem_cli.stages.detect import SKIN_FRACTION, ContactList, detect, rotation_reach
 from edem_cli.stepper import Stepper
 
@@ -271,3 +272,28 @@ def test_checkpoint_without_reference_orientations_rebuilds():
     assert set(map(tuple, contacts.pairs.tolist())) == set(
         map(tuple, stepper.contacts.pairs.tolist())
     )
+
+
+@pytest.mark.parametrize("width", [3, 5])
+def test_checkpoint_with_another_history_layout_restarts_its_contacts(width):
+    """A checkpoint of an earlier edem whose contact history had another width (three numbers:
+    the old spring; five: with the contact radius) resumes with every contact started again:
+    its histories read as zero, never as numbers of another meaning, and the run steps on."""
+    semi_axes, spacing = (5e-4,) * 3, (0.98e-3,) * 3  # touching neighbours, 2% overlap
+    state, sim = build(validate_case(lattice_case(3, semi_axes, spacing), "test"))
+    stepper = Stepper(state, sim)
+    stepper.evaluate_forces()
+    stepper.advance(5)
+    arrays = stepper.contacts.arrays()
+    pairs = len(arrays["pairs"])
+    arrays["history"] = np.ones((pairs, width))
+    arrays["wall_history"] = np.ones((*arrays["wall_history"].shape[:2], width))
+    contacts = ContactList.from_arrays(arrays, stepper.state)
+    assert contacts.history.shape == (pairs, stepper.contacts.history.shape[1])
+    assert contacts.wall_history.shape[2] == stepper.contacts.history.shape[1]
+    assert not contacts.history.any() and not contacts.wall_history.any()
+    resumed = Stepper(stepper.state, stepper.sim, contacts)
+    resumed.evaluate_forces()
+    resumed.advance(5)
+    assert np.isfinite(resumed.state.position).all()
+    assert np.abs(resumed.contacts.history).max() > 0.0  # the springs load again
