@@ -22,15 +22,7 @@ from edem_cli.kernels.ellipsoid_pair import (
     SEPARATED,
     pair_contact_inverse,
 )
-from edem_cli.kernels.hertz import (
-    DAMPING,
-    E_STAR,
-    FRICTION,
-    G_STAR,
-    HISTORY,
-    TANGENTIAL_DAMPING,
-    contact_force,
-)
+from edem_cli.kernels.hertz import HISTORY, contact_force, pair_law
 from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import to_body_frame
 
@@ -263,19 +255,14 @@ def _pair_forces_chunks(
                         velocity[i, 1] + ci[1] - velocity[j, 1] - cj[1],
                         velocity[i, 2] + ci[2] - velocity[j, 2] - cj[2],
                     )
-                mi, mj = material[i], material[j]
                 f, kept, u, _ = contact_force(
                     delta,
                     n,
                     v_rel,
                     (history[p, 0], history[p, 1], history[p, 2], history[p, 3]),
                     r_star,
-                    law[mi, mj, E_STAR],
-                    law[mi, mj, G_STAR],
-                    law[mi, mj, TANGENTIAL_DAMPING],
+                    pair_law(law, material[i], material[j]),
                     pair_mass[p],
-                    law[mi, mj, DAMPING],
-                    law[mi, mj, FRICTION],
                     dt,
                     model,
                 )

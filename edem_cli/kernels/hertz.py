@@ -42,21 +42,24 @@ HISTORY = 4
 """Numbers kept per contact between steps: three of the friction law's own (the spring's
 displacement u, m, for "spring"), then the approach speed v_n of the last step (m/s; zero: a
 new contact). Four, not more: the history is read and written for every contact at every
-step, and each further number cost 4% of a sphere contact (issue-3 benchmark, case (a))."""
-
-
-E_STAR, G_STAR, TANGENTIAL_DAMPING, DAMPING, FRICTION = range(5)
-"""Columns of the contact law's table per material pair (law_table)."""
+step, so the contact radius of the last step is derived (from v_n), not stored."""
 
 
 def law_table(e_star, g_star, damping, friction):
     """(M, M, 5) per material pair: E*, G* (Pa), sqrt(4 G*/E*) = eta_T / eta_N of the spring
-    model, the damping ratio alpha and the friction coefficient mu (dimensionless). One table
-    with a pair's five numbers side by side: the kernels find them with one index computation
-    (five separate (M, M) tables cost 4% of a sphere contact in index arithmetic)."""
-    e_star = np.asarray(e_star, dtype=float)
-    columns = (e_star, g_star, np.sqrt(4.0 * np.asarray(g_star) / e_star), damping, friction)
-    return np.ascontiguousarray(np.stack(columns, axis=-1), dtype=float)
+    model, the damping ratio alpha and the friction coefficient mu (dimensionless), from
+    (M, M) arrays. One table with a pair's five numbers side by side: the kernels find them
+    with one index computation (five separate tables cost about 5% of a sphere contact in
+    index arithmetic)."""
+    columns = (e_star, g_star, np.sqrt(4.0 * g_star / e_star), damping, friction)
+    return np.stack(columns, axis=-1).astype(float)
+
+
+@njit(cache=True, inline="always")
+def pair_law(law, a, b):
+    """The law's numbers of materials a and b (law_table's row), as the tuple contact_force
+    takes: (E*, G*, sqrt(4 G*/E*), alpha, mu)."""
+    return (law[a, b, 0], law[a, b, 1], law[a, b, 2], law[a, b, 3], law[a, b, 4])
 
 
 @njit(cache=True, inline="always")
@@ -81,20 +84,20 @@ def _turned(s, n):
 
 @njit(cache=True, inline="always")
 def contact_force(
-    delta, n, v_rel, history, r_star, e_star, g_star, tangential_damping, m_star, alpha, mu, dt,
-    model,
+    delta, n, v_rel, history, r_star, constants, m_star, dt, model,
 ):  # fmt: skip
     """Force on body i (3-tuple), the updated history (HISTORY-tuple), the elastic energy
     (8/15) E* sqrt(R*) delta^(5/2) + k_t |u|^2 / 2 (J) and whether the contact slides, of one
     contact.
 
     delta m; n unit 3-tuple from i to j; v_rel = v_C,i - v_C,j (m/s); history (HISTORY), zeros
-    for a new contact; r_star m; e_star, g_star Pa; tangential_damping =
-    sqrt(4 G*/E*) (law_table); m_star kg (the caller's, so that no division
-    is spent on it here); alpha, mu of the pair's materials; dt s; model SPRING or SLIDING.
+    for a new contact; r_star m; constants = (E*, G* Pa, sqrt(4 G*/E*), alpha, mu) of the
+    pair's materials (pair_law); m_star kg (the caller's, so that no division is spent on it
+    here); dt s; model SPRING or SLIDING.
     Divisions and square roots are the cost of a contact: one square root, one more for the
     damping, one division for the growth of the contact, and a square root more only in its
     first steps (x >= 1e-2)."""
+    e_star, g_star, tangential_damping, alpha, mu = constants
     root = np.sqrt(r_star * delta)  # the contact radius a = sqrt(R* delta)
     k_n = 4.0 / 3.0 * e_star * root
     k_t = 8.0 * g_star * root
@@ -120,8 +123,8 @@ def contact_force(
         # stays and the force follows the stiffness (the contact radius), as in Mindlin &
         # Deresiewicz's unloading at constant displacement. Most steps have x < 1e-2, where
         # the series to x^3 is exact to 4e-10 and spares a square root; no branch on the
-        # sign of v_n, which flips unpredictably in a packing (a mispredicted branch and a
-        # square root there cost 15% of a sphere contact).
+        # sign of v_n, which flips unpredictably in a packing (a branch on it with the square
+        # root made a sphere contact 7% slower).
         x = max(v_n, 0.0) * dt / delta
         if x < 1e-2:
             grow = 1.0 - x * (0.5 + x * (0.125 + x * 0.0625))

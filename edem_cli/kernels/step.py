@@ -23,14 +23,7 @@ from numba import njit, prange
 from edem_cli.kernels import FUSED_MULTIPLY_ADD, argument_tuple
 from edem_cli.kernels.candidates import motion_squared
 from edem_cli.kernels.contact_pairs import CHUNKS, RUNS, stored_rows
-from edem_cli.kernels.hertz import (
-    DAMPING,
-    E_STAR,
-    FRICTION,
-    G_STAR,
-    HISTORY,
-    TANGENTIAL_DAMPING,
-)
+from edem_cli.kernels.hertz import HISTORY, pair_law
 from edem_cli.kernels.integrate import drift_rotation, kick_rotation, kick_translation
 from edem_cli.kernels.periodic import minimum_image_component
 from edem_cli.kernels.quaternion import rotation_rows, to_inertial_frame
@@ -188,7 +181,6 @@ def _pass_chunks(
                     w_in = (omega_inertial[n, 0], omega_inertial[n, 1], omega_inertial[n, 2])
                     f0 = f1 = f2 = t0 = t1 = t2 = 0.0
                     for wl in range(wall_point.shape[0]):
-                        mi, mw = material[n], wall_material[wl]
                         depth, fw, tw, kept, u = wall_contact(
                             x,
                             r,
@@ -203,12 +195,8 @@ def _pass_chunks(
                                 wall_history[n, wl, 2],
                                 wall_history[n, wl, 3],
                             ),
-                            law[mi, mw, E_STAR],
-                            law[mi, mw, G_STAR],
-                            law[mi, mw, TANGENTIAL_DAMPING],
+                            pair_law(law, material[n], wall_material[wl]),
                             mass[n],
-                            law[mi, mw, DAMPING],
-                            law[mi, mw, FRICTION],
                             dt,
                             model,
                         )

@@ -38,13 +38,12 @@ def _cross(a, b):
 
 
 @njit(cache=True, inline="always")
-def wall_contact(
-    x, r, s, v, w, point, normal, xi, e_star, g_star, tangential_damping, mass, alpha, mu, dt, model
-):
+def wall_contact(x, r, s, v, w, point, normal, xi, constants, mass, dt, model):
     """Contact of one ellipsoid with one plane. Tuples in: centre x (m), rotation rows r,
     semi-axes s (m), velocity v (m/s), inertial angular velocity w (rad/s), a point of the
     plane (m), its unit normal (into the allowed side), the contact's history (HISTORY-tuple,
-    kernels/hertz.py); alpha and mu of the particle's and the wall's materials.
+    kernels/hertz.py); the law's numbers of the particle's and the wall's materials
+    (kernels/hertz.py pair_law).
 
     The force acts midway between the deepest point and the plane. Returns (depth m,
     force N, torque N m, new history, elastic energy J); with depth <= 0 there is no
@@ -76,12 +75,8 @@ def wall_contact(
             v_rel,
             xi,
             1.0 / curvature,
-            e_star,
-            g_star,
-            tangential_damping,
+            constants,
             mass,
-            alpha,
-            mu,
             dt,
             model,
         )
