@@ -19,6 +19,10 @@ own sources. A force pair admitted by the size of a much larger target patch (bo
 smallest semi-axes differ by more than about 5:1) may see the lump instead: its correction is
 then off by the lump's error there. A coarse patch that is not split is its own only
 child: its lumps are its sources, with their charges, and it is never opened.
+
+Above the coarse patches, each body's tree (bem/cluster_tree.py) groups them: a node whose
+reach the target is beyond acts through its quadrupole moments (kernels/multipole.py), so a
+target visits a number of nodes that grows with the logarithm of the patch count.
 """
 
 from __future__ import annotations
@@ -28,14 +32,19 @@ from dataclasses import dataclass
 import numpy as np
 
 from edem_cli.bem.backends import chunks, columns
+from edem_cli.bem.cluster_tree import BodyTrees, body_trees, shape_tree
 from edem_cli.bem.layout import Bodies, Patches
 from edem_cli.bem.near import NEAR_FACTOR
 from edem_cli.kernels import clusters as kernels
+from edem_cli.kernels.multipole import MOMENTS, node_moments, node_reach
 from edem_cli.kernels.near_field import gauss_points
 from edem_cli.stop import never
 
 OPEN = 3.0
 """Opening radius in units of a cluster's radius rho (module docstring)."""
+NODE_OPEN = 8.0
+"""A tree node's moments serve targets beyond this many times its radius (kernels/multipole.py:
+octupole-order error, (1/NODE_OPEN)^3 of the node's absolute charge)."""
 
 
 @dataclass(frozen=True)
@@ -44,7 +53,8 @@ class Clusters:
     (C + 1,), child (M,): the patches of each coarse patch; coarse_start (B + 1,); and what
     fits the lumped charges: parent3 (3 M,) the coarse patch of each source, offset (3 M, 2) m
     its in-plane offsets (x_s - c) . e_a, fit (C, 3, 3), single (C,) unsplit coarse patches
-    and their patch, single_patch (C,)."""
+    and their patch, single_patch (C,). Above them the bodies' trees (bem/cluster_tree.py),
+    with node_centre (N, 3) m and node_reach2 (N,) m^2 (kernels/multipole.py, node_reach)."""
 
     centre: np.ndarray
     reach2: np.ndarray
@@ -57,6 +67,9 @@ class Clusters:
     fit: np.ndarray
     single: np.ndarray
     single_patch: np.ndarray
+    trees: BodyTrees
+    node_centre: np.ndarray
+    node_reach2: np.ndarray
 
     def lump_charges(self, source_charge: np.ndarray) -> np.ndarray:
         """(3 C,) the lumped charges of every coarse patch for the 3-point source charges
@@ -78,11 +91,24 @@ class Clusters:
         lumped[self.single] = source_charge.reshape(-1, 3)[own]
         return lumped.ravel()
 
+    def moments(self, sources, charge) -> np.ndarray:
+        """(N, MOMENTS) every tree node's quadrupole moments for source charges (3 M,)."""
+        out = np.empty((self.node_reach2.size, MOMENTS))
+        trees = self.trees
+        node_moments(
+            trees.lo, trees.hi, trees.order, self.child_start, self.child,
+            *columns(self.node_centre), *columns(sources), charge, out,
+        )  # fmt: skip
+        return out
+
     def _geometry(self, sources, charge):
+        charge = np.ascontiguousarray(charge)
+        t = self.trees
         return (
-            *columns(sources), np.ascontiguousarray(charge), *columns(self.lump),
-            self.lump_charges(charge), *columns(self.centre), self.reach2, self.coarse_start,
-            self.child_start, self.child,
+            *columns(sources), charge, *columns(self.lump),
+            self.lump_charges(charge), *columns(self.centre), self.reach2,
+            self.child_start, self.child, (t.root, t.first, t.second, t.lo, t.hi, t.order),
+            self.node_centre, self.node_reach2, self.moments(sources, charge),
         )  # fmt: skip
 
     def normal_field(
@@ -120,6 +146,17 @@ def no_proxies() -> tuple:
     """The proxies argument of the kernels when no body is seen through upward charges."""
     none = np.zeros(1)
     return (none, none, none, -np.ones(1), none, none, none, none, 0)
+
+
+def _trees(bodies: Bodies, memo: dict) -> BodyTrees:
+    """The bodies' coarse-patch trees (bem/cluster_tree.py), each shape's built once."""
+    shapes = []
+    for k, mesh in enumerate(bodies.meshes):
+        key = ("tree", k)
+        if key not in memo:
+            memo[key] = shape_tree(np.asarray(mesh.centre))
+        shapes.append(memo[key])
+    return body_trees(bodies.shape, bodies.coarse_start, shapes)
 
 
 def coarse_points(bodies: Bodies, memo: dict) -> list[np.ndarray]:
@@ -179,6 +216,12 @@ def build_clusters(
     single = children == 1
     single_patch = order[child_start[:-1]]
     lump[single] = patches.source.reshape(-1, 3, 3)[single_patch[single]]  # its own sources
+    trees = _trees(bodies, memo)
+    ranked = np.concatenate((np.zeros((1, 3)), np.cumsum(middle[trees.order], axis=0)))
+    node_centre = (ranked[trees.hi] - ranked[trees.lo]) / (trees.hi - trees.lo)[:, None]
+    node_reach2 = node_reach(
+        trees.lo, trees.hi, trees.order, *columns(node_centre), middle, rho, reach, NODE_OPEN
+    )
     return Clusters(
         centre=middle,
         reach2=np.where(single, -1.0, reach**2),
@@ -191,4 +234,7 @@ def build_clusters(
         fit=fit,
         single=single,
         single_patch=single_patch,
+        trees=trees,
+        node_centre=node_centre,
+        node_reach2=node_reach2,
     )

@@ -31,6 +31,13 @@ RULE = (
     (1.0 / 6.0, 1.0 / 6.0, 2.0 / 3.0),
 )
 """Barycentric points of the 3-point rule (exact for quadratics on a flat triangle)."""
+CHILDREN = ((0, 3, 5), (3, 1, 4), (5, 4, 2), (3, 4, 5))
+"""The four pieces of a split, as corners a, b, c (0-2) and midpoints ab, bc, ca (3-5), in
+the order they are pushed (the last is taken first)."""
+WORK_CHUNK = 64
+"""Integrals per work-space allocation in patch_integrals."""
+STACK_DEPTH = 4 * MAX_LEVEL + 8
+"""Pieces waiting at most: three per level of a depth-first split, and some room."""
 
 
 @njit(cache=True, inline="always")
@@ -70,61 +77,50 @@ def gauss_points(corners, inv2):
 
 
 @njit(cache=True)
-def patch_integral(target, corners, inv2):
+def patch_integral(target, corners, inv2, stack, level, corner):
     """(E_x, E_y, E_z, phi, pieces' area) at target (3,) of unit density on the curved patch
-    with corners (3, 3), by adaptive subdivision (module docstring)."""
-    capacity = 4 * MAX_LEVEL + 8
-    stack = np.empty((capacity, 9))  # sub-triangles as barycentric coordinates of the patch
-    level = np.empty(capacity, dtype=np.int64)
-    stack[0] = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+    with corners (3, 3), by adaptive subdivision (module docstring). stack (STACK_DEPTH, 18),
+    level (STACK_DEPTH,) and corner (6, 6) are work space: a piece is its corners'
+    barycentric coordinates in the patch (9) and their projections onto the surface (9), so
+    that a split projects only the three new midpoints."""
+    for v in range(3):
+        for k in range(3):
+            stack[0, 3 * v + k] = 1.0 if k == v else 0.0
+        stack[0, 9 + 3 * v], stack[0, 10 + 3 * v], stack[0, 11 + 3 * v] = _bary_point(
+            stack[0, 3 * v], stack[0, 3 * v + 1], stack[0, 3 * v + 2], corners, inv2
+        )
     level[0] = 0
     top = 1
     e0 = e1 = e2 = phi = area = 0.0
-    points = np.empty((3, 3))
     while top > 0:
         top -= 1
-        bary = stack[top].copy()
         depth = level[top]
-        for v in range(3):
-            points[v, 0], points[v, 1], points[v, 2] = _bary_point(
-                bary[3 * v], bary[3 * v + 1], bary[3 * v + 2], corners, inv2
-            )
-        c0 = (points[0, 0] + points[1, 0] + points[2, 0]) / 3.0
-        c1 = (points[0, 1] + points[1, 1] + points[2, 1]) / 3.0
-        c2 = (points[0, 2] + points[1, 2] + points[2, 2]) / 3.0
+        piece = stack[top]
+        x00, x01, x02 = piece[9], piece[10], piece[11]
+        x10, x11, x12 = piece[12], piece[13], piece[14]
+        x20, x21, x22 = piece[15], piece[16], piece[17]
+        c0 = (x00 + x10 + x20) / 3.0
+        c1 = (x01 + x11 + x21) / 3.0
+        c2 = (x02 + x12 + x22) / 3.0
         distance = np.sqrt((target[0] - c0) ** 2 + (target[1] - c1) ** 2 + (target[2] - c2) ** 2)
-        diameter = 0.0
-        for v in range(3):
-            w = (v + 1) % 3
-            diameter = max(
-                diameter,
-                np.sqrt(
-                    (points[v, 0] - points[w, 0]) ** 2
-                    + (points[v, 1] - points[w, 1]) ** 2
-                    + (points[v, 2] - points[w, 2]) ** 2
-                ),
-            )
+        diameter = max(
+            np.sqrt((x00 - x10) ** 2 + (x01 - x11) ** 2 + (x02 - x12) ** 2),
+            np.sqrt((x10 - x20) ** 2 + (x11 - x21) ** 2 + (x12 - x22) ** 2),
+            np.sqrt((x20 - x00) ** 2 + (x21 - x01) ** 2 + (x22 - x02) ** 2),
+        )
         if diameter < ETA * distance or depth >= MAX_LEVEL:
-            u0, u1, u2 = (
-                points[1, 0] - points[0, 0],
-                points[1, 1] - points[0, 1],
-                points[1, 2] - points[0, 2],
-            )
-            v0, v1, v2 = (
-                points[2, 0] - points[0, 0],
-                points[2, 1] - points[0, 1],
-                points[2, 2] - points[0, 2],
-            )
+            u0, u1, u2 = x10 - x00, x11 - x01, x12 - x02
+            v0, v1, v2 = x20 - x00, x21 - x01, x22 - x02
             n0, n1, n2 = u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
-            piece = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
-            area += piece
-            weight = piece / 3.0 * INV_FOUR_PI
+            flat = 0.5 * np.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+            area += flat
+            weight = flat / 3.0 * INV_FOUR_PI
             for q in range(3):
                 b = RULE[q]
                 p0, p1, p2 = _bary_point(
-                    b[0] * bary[0] + b[1] * bary[3] + b[2] * bary[6],
-                    b[0] * bary[1] + b[1] * bary[4] + b[2] * bary[7],
-                    b[0] * bary[2] + b[1] * bary[5] + b[2] * bary[8],
+                    b[0] * piece[0] + b[1] * piece[3] + b[2] * piece[6],
+                    b[0] * piece[1] + b[1] * piece[4] + b[2] * piece[7],
+                    b[0] * piece[2] + b[1] * piece[5] + b[2] * piece[8],
                     corners,
                     inv2,
                 )
@@ -138,28 +134,28 @@ def patch_integral(target, corners, inv2):
                 e0 += cube * d0
                 e1 += cube * d1
                 e2 += cube * d2
-        else:
-            m01 = (0.5 * (bary[0] + bary[3]), 0.5 * (bary[1] + bary[4]), 0.5 * (bary[2] + bary[5]))
-            m12 = (0.5 * (bary[3] + bary[6]), 0.5 * (bary[4] + bary[7]), 0.5 * (bary[5] + bary[8]))
-            m20 = (0.5 * (bary[6] + bary[0]), 0.5 * (bary[7] + bary[1]), 0.5 * (bary[8] + bary[2]))
-            a = (bary[0], bary[1], bary[2])
-            b_ = (bary[3], bary[4], bary[5])
-            c = (bary[6], bary[7], bary[8])
-            for child in range(4):
-                if child == 0:
-                    p, q, r = a, m01, m20
-                elif child == 1:
-                    p, q, r = m01, b_, m12
-                elif child == 2:
-                    p, q, r = m20, m12, c
-                else:
-                    p, q, r = m01, m12, m20
+            continue
+        # split into four: corners a, b, c and midpoints ab, bc, ca (slots 0..5)
+        for v in range(3):
+            for k in range(3):
+                corner[v, k] = piece[3 * v + k]
+                corner[v, 3 + k] = piece[9 + 3 * v + k]
+        for m in range(3):
+            v, w = m, (m + 1) % 3
+            for k in range(3):
+                corner[3 + m, k] = 0.5 * (piece[3 * v + k] + piece[3 * w + k])
+            corner[3 + m, 3], corner[3 + m, 4], corner[3 + m, 5] = _bary_point(
+                corner[3 + m, 0], corner[3 + m, 1], corner[3 + m, 2], corners, inv2
+            )
+        for child in range(4):
+            slot = top + child
+            for v in range(3):
+                source = CHILDREN[child][v]
                 for k in range(3):
-                    stack[top, k] = p[k]
-                    stack[top, 3 + k] = q[k]
-                    stack[top, 6 + k] = r[k]
-                level[top] = depth + 1
-                top += 1
+                    stack[slot, 3 * v + k] = corner[source, k]
+                    stack[slot, 9 + 3 * v + k] = corner[source, 3 + k]
+            level[slot] = depth + 1
+        top += 4
     return e0, e1, e2, phi, area
 
 
@@ -168,10 +164,17 @@ def patch_integrals(targets, corners, inv2, out):
     """out[k] = patch_integral(targets[k], corners[k], inv2[k]) for k < K: targets (K, 3) and
     corners (K, 3, 3) each in its patch's normalised particle frame, inv2 (K, 3) = 1/semi^2 of
     that shape; out (K, 5)."""
-    for k in prange(targets.shape[0]):
-        e0, e1, e2, phi, area = patch_integral(targets[k], corners[k], inv2[k])
-        out[k, 0] = e0
-        out[k, 1] = e1
-        out[k, 2] = e2
-        out[k, 3] = phi
-        out[k, 4] = area
+    count = targets.shape[0]
+    for chunk in prange((count + WORK_CHUNK - 1) // WORK_CHUNK):
+        stack = np.empty((STACK_DEPTH, 18))  # work space, once per chunk
+        level = np.empty(STACK_DEPTH, dtype=np.int64)
+        corner = np.empty((6, 6))
+        for k in range(chunk * WORK_CHUNK, min(count, (chunk + 1) * WORK_CHUNK)):
+            e0, e1, e2, phi, area = patch_integral(
+                targets[k], corners[k], inv2[k], stack, level, corner
+            )
+            out[k, 0] = e0
+            out[k, 1] = e1
+            out[k, 2] = e2
+            out[k, 3] = phi
+            out[k, 4] = area

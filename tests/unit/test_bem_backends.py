@@ -8,7 +8,7 @@ from edem_cli.bem.backends import DirectBackend, FmmBackend
 from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.bem.layout import build_patches
 from edem_cli.bem.proxy import ProxyBackend
-from edem_cli.bem.registry import BACKENDS
+from edem_cli.bem.registry import BACKENDS, make_backend
 from edem_cli.kernels.quaternion import from_euler
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
@@ -117,9 +117,12 @@ def test_solutions_agree_across_backends(backend):
         results[name] = solver.solve(position, quaternion)
     a, b = results["direct"], results[backend]
     assert a.report.converged and b.report.converged
-    assert np.abs(a.force - b.force).max() <= 1e-6 * np.abs(a.force).max()
-    assert np.abs(a.torque - b.torque).max() <= 1e-6 * np.abs(a.torque).max()
-    assert abs(a.energy - b.energy) <= 1e-6 * abs(a.energy)
+    # the tree nodes of the clustered sums truncate at octupole order (bem/cluster_tree.py):
+    # measured here 6.5e-7 in force, 1.7e-6 in torque, 1.3e-8 in energy
+    bound = 1e-5 if make_backend(backend, 1, 1e-6).clustered else 1e-6
+    assert np.abs(a.force - b.force).max() <= bound * np.abs(a.force).max()
+    assert np.abs(a.torque - b.torque).max() <= bound * np.abs(a.torque).max()
+    assert abs(a.energy - b.energy) <= bound * abs(a.energy)
 
 
 @pytest.mark.slow
