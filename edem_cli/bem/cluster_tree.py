@@ -5,7 +5,7 @@ normalised frame, by splitting the patch centres at the median of their widest c
 until a node holds at most LEAF_PATCHES patches (a k-d tree). Nodes are stored parents
 before children; a node's patches are a contiguous range of `order`. A solve places the tree
 with its body (centres: the mean of the node's coarse-patch centres), bounds each node's
-sources and gives it quadrupole moments (kernels/multipole.py); the sums then visit a body's
+sources and gives it octupole moments (kernels/multipole.py); the sums then visit a body's
 nodes from the root and take a node's moments when the target is beyond its reach, which
 makes a target's cost grow with the logarithm of the patch count instead of the count.
 """

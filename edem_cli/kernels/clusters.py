@@ -4,7 +4,7 @@ A body's sources are grouped by coarse patch (bem/clusters.py; an unrefined body
 patches are their own only children) and its coarse patches by a tree (bem/cluster_tree.py).
 A body seen from beyond its proxy check sphere (bem/proxy.py) acts through its upward
 equivalent charges; otherwise its tree is visited from the root: a node whose reach the
-target is beyond acts through its quadrupole moments (kernels/multipole.py); in a leaf node,
+target is beyond acts through its octupole moments (kernels/multipole.py); in a leaf node,
 a target farther than reach_P from the centre of coarse patch P sees P's children through
 three lumped charges (same total charge and in-plane dipole); a closer target sums the
 children's 3-point sources one by one. Kernel units as kernels/coulomb.py: field

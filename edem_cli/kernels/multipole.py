@@ -1,25 +1,28 @@
-"""Quadrupole expansions of groups of source charges: the upper levels of the cluster sums.
+"""Octupole expansions of groups of source charges: the upper levels of the cluster sums.
 
 A node of a body's cluster tree (bem/cluster_tree.py) holds coarse patches; its moments about
 its centre c, from the 3-point sources (x_s, q_s) of all their children (d_s = x_s - c), are
 
     Q = sum q_s,   p = sum q_s d_s,   T_ab = sum q_s (3 d_a d_b - |d|^2 delta_ab),
+    O_abc = sum q_s (15 d_a d_b d_c - 3 |d|^2 (d_a delta_bc + d_b delta_ac + d_c delta_ab)),
 
 and at R = r - c, |R| = r, far from every source (kernel units times 4 pi, as coulomb.py's
-field_terms):
+field_terms), with V_a = O_abc R_b R_c:
 
-    phi = Q/r + p.R/r^3 + R.T.R/(2 r^5),
-    E = Q R/r^3 + 3 (p.R) R/r^5 - p/r^3 + 5 (R.T.R) R/(2 r^7) - T R/r^5.
+    phi = Q/r + p.R/r^3 + R.T.R/(2 r^5) + V.R/(6 r^7),
+    E = Q R/r^3 + 3 (p.R) R/r^5 - p/r^3 + 5 (R.T.R) R/(2 r^7) - T R/r^5
+        + 7 (V.R) R/(6 r^9) - V/(2 r^7).
 
-With every source within rho of c the error is of octupole order, (rho/r)^3 of the sum of
-|q_s| / (r - rho) for the potential. Moments are stored as (Q, p_x, p_y, p_z, T_xx, T_yy,
-T_zz, T_xy, T_xz, T_yz).
+(The l-th term of 1/|R - d| is (-d.grad)^l (1/r) / l!.) With every source within rho of c the
+error is of hexadecapole order, (rho/r)^4 of the sum of |q_s| / (r - rho) for the potential.
+Moments are stored as (Q, p_x, p_y, p_z, T_xx, T_yy, T_zz, T_xy, T_xz, T_yz, O_xxx, O_yyy,
+O_zzz, O_xxy, O_xxz, O_xyy, O_yyz, O_xzz, O_yzz, O_xyz).
 """
 
 import numpy as np
 from numba import njit, prange
 
-MOMENTS = 10
+MOMENTS = 20
 
 
 @njit(cache=True, fastmath=True, inline="always")
@@ -34,17 +37,27 @@ def multipole_terms(moment, n, rx, ry, rz):
     inv = inv2**0.5
     inv3 = inv * inv2
     inv5 = inv3 * inv2
+    inv7 = inv5 * inv2
     pr = px * rx + py * ry + pz * rz
     tx = txx * rx + txy * ry + txz * rz
     ty = txy * rx + tyy * ry + tyz * rz
     tz = txz * rx + tyz * ry + tzz * rz
     rtr = rx * tx + ry * ty + rz * tz
-    radial = q * inv3 + 3.0 * pr * inv5 + 2.5 * rtr * inv5 * inv2
+    # octupole: V_a = O_abc R_b R_c, S = V . R
+    xx, yy, zz = rx * rx, ry * ry, rz * rz
+    xy, xz, yz = 2.0 * rx * ry, 2.0 * rx * rz, 2.0 * ry * rz
+    oxxy, oxxz, oxyy = moment[n, 13], moment[n, 14], moment[n, 15]
+    oyyz, oxzz, oyzz, oxyz = moment[n, 16], moment[n, 17], moment[n, 18], moment[n, 19]
+    vx = moment[n, 10] * xx + oxyy * yy + oxzz * zz + oxxy * xy + oxxz * xz + oxyz * yz
+    vy = oxxy * xx + moment[n, 11] * yy + oyzz * zz + oxyy * xy + oxyz * xz + oyyz * yz
+    vz = oxxz * xx + oyyz * yy + moment[n, 12] * zz + oxyz * xy + oxzz * xz + oyzz * yz
+    rvr = rx * vx + ry * vy + rz * vz
+    radial = q * inv3 + 3.0 * pr * inv5 + 2.5 * rtr * inv7 + (7.0 / 6.0) * rvr * inv7 * inv2
     return (
-        radial * rx - px * inv3 - tx * inv5,
-        radial * ry - py * inv3 - ty * inv5,
-        radial * rz - pz * inv3 - tz * inv5,
-        q * inv + pr * inv3 + 0.5 * rtr * inv5,
+        radial * rx - px * inv3 - tx * inv5 - 0.5 * vx * inv7,
+        radial * ry - py * inv3 - ty * inv5 - 0.5 * vy * inv7,
+        radial * rz - pz * inv3 - tz * inv5 - 0.5 * vz * inv7,
+        q * inv + pr * inv3 + 0.5 * rtr * inv5 + rvr * inv7 / 6.0,
     )
 
 
@@ -58,6 +71,7 @@ def node_moments(
     thread in a fixed order: the same bits for any thread count."""
     for n in prange(node_lo.size):
         q0 = px = py = pz = txx = tyy = tzz = txy = txz = tyz = 0.0
+        oxxx = oyyy = ozzz = oxxy = oxxz = oxyy = oyyz = oxzz = oyzz = oxyz = 0.0
         for k in range(node_lo[n], node_hi[n]):
             p = order[k]
             for c in range(child_start[p], child_start[p + 1]):
@@ -76,9 +90,23 @@ def node_moments(
                     txy += 3.0 * q * dx * dy
                     txz += 3.0 * q * dx * dz
                     tyz += 3.0 * q * dy * dz
+                    a, b = 15.0 * q, 3.0 * q * d2
+                    oxxx += dx * (a * dx * dx - 3.0 * b)
+                    oyyy += dy * (a * dy * dy - 3.0 * b)
+                    ozzz += dz * (a * dz * dz - 3.0 * b)
+                    oxxy += dy * (a * dx * dx - b)
+                    oxxz += dz * (a * dx * dx - b)
+                    oxyy += dx * (a * dy * dy - b)
+                    oyyz += dz * (a * dy * dy - b)
+                    oxzz += dx * (a * dz * dz - b)
+                    oyzz += dy * (a * dz * dz - b)
+                    oxyz += a * dx * dy * dz
         out[n, 0], out[n, 1], out[n, 2], out[n, 3] = q0, px, py, pz
         out[n, 4], out[n, 5], out[n, 6] = txx, tyy, tzz
         out[n, 7], out[n, 8], out[n, 9] = txy, txz, tyz
+        out[n, 10], out[n, 11], out[n, 12], out[n, 13] = oxxx, oyyy, ozzz, oxxy
+        out[n, 14], out[n, 15], out[n, 16], out[n, 17] = oxxz, oxyy, oyyz, oxzz
+        out[n, 18], out[n, 19] = oyzz, oxyz
 
 
 @njit(cache=True)

@@ -164,8 +164,8 @@ def test_direct_solution_matches_a_dense_solve():
 def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
     """Every registered backend (bem/registry.py) gives the direct backend's solution: to
     1e-5 for exact sums, to 1e-4 for two-level ones (bem/clusters.py: the lumped coarse
-    patches and the tree nodes' moments have errors of quadrupole and octupole order,
-    measured 2.4e-5 in force and 5.5e-5 in torque here)."""
+    patches and the tree nodes' moments have errors of quadrupole and hexadecapole order,
+    measured 1.2e-5 in force and 2.7e-5 in torque here)."""
     direct, other = all_backends["direct"], all_backends[backend]
     bound = 1e-4 if make_backend(backend, 1, 1e-6).clustered else 1e-5
     assert direct.report.converged and other.report.converged

@@ -117,8 +117,8 @@ def test_solutions_agree_across_backends(backend):
         results[name] = solver.solve(position, quaternion)
     a, b = results["direct"], results[backend]
     assert a.report.converged and b.report.converged
-    # the tree nodes of the clustered sums truncate at octupole order (bem/cluster_tree.py):
-    # measured here 6.5e-7 in force, 1.7e-6 in torque, 1.3e-8 in energy
+    # the tree nodes of the clustered sums truncate after the octupole (bem/cluster_tree.py):
+    # measured here 1.2e-6 in force, 2.8e-6 in torque, 2.9e-8 in energy
     bound = 1e-5 if make_backend(backend, 1, 1e-6).clustered else 1e-6
     assert np.abs(a.force - b.force).max() <= bound * np.abs(a.force).max()
     assert np.abs(a.torque - b.torque).max() <= bound * np.abs(a.torque).max()

@@ -1,4 +1,4 @@
-"""The coarse-patch trees (bem/cluster_tree.py) and their quadrupole moments
+"""The coarse-patch trees (bem/cluster_tree.py) and their octupole moments
 (kernels/multipole.py) against brute-force sums (numpy)."""
 
 import numpy as np
@@ -44,10 +44,9 @@ def test_body_trees_offset_each_body_into_the_global_arrays():
         assert np.array_equal(joined.first[nodes], np.where(t.first >= 0, t.first + root, -1))
 
 
-def test_quadrupole_expansion_matches_the_direct_sum_to_octupole_order():
+def test_octupole_expansion_matches_the_direct_sum_to_hexadecapole_order():
     """Moments of sources within rho of the centre, evaluated at distance r: the error falls
-    like (rho/r)^3 (relative to the sum of |q|/r, potential) and is far below the monopole
-    and dipole truncations."""
+    like (rho/r)^4 (relative to the sum of |q|/r, potential, and r times that, field)."""
     rng = np.random.default_rng(7)
     count = 90  # 30 patches of 3 sources, each patch its own coarse patch's only child
     sources = rng.uniform(-1.0, 1.0, (count, 3))
@@ -78,5 +77,5 @@ def test_quadrupole_expansion_matches_the_direct_sum_to_octupole_order():
             )
         errors.append(worst)
     for r, error in zip((4.0, 8.0, 16.0), errors):
-        assert error < 0.3 * (1.0 / r) ** 3  # without the quadrupole: 2e-2 at r = 4
-    assert errors[0] / errors[2] > 0.5 * 4.0**3  # octupole order: 64x from r = 4 to 16
+        assert error < 0.3 * (1.0 / r) ** 4  # without the octupole: 2.6e-3 at r = 4
+    assert errors[0] / errors[2] > 0.5 * 4.0**4  # 256x from r = 4 to 16 (67x without O)
