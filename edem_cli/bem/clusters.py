@@ -93,7 +93,7 @@ class Clusters:
         return lumped.ravel()
 
     def moments(self, sources, charge) -> np.ndarray:
-        """(N, MOMENTS) every tree node's multipole moments (to octupole) for source charges (3 M,)."""
+        """(N, MOMENTS) every tree node's moments (to the octupole) for source charges (3 M,)."""
         out = np.empty((self.node_reach2.size, MOMENTS))
         trees = self.trees
         node_moments(
