@@ -73,18 +73,24 @@ class BodyTrees:
 def body_trees(shape: np.ndarray, coarse_start: np.ndarray, trees: list[ShapeTree]) -> BodyTrees:
     """The trees of bodies with shape index shape (B,) and coarse patches
     coarse_start[b]:coarse_start[b + 1], from each shape's tree."""
-    sizes = np.array([trees[k].lo.size for k in shape], dtype=np.int64)
-    root = np.concatenate(([0], np.cumsum(sizes)[:-1])).astype(np.int64)
-    parts = [trees[k] for k in shape]
 
-    def children(values, offset):
-        return np.where(values >= 0, values + offset, -1)
+    def per_body(field: str, offset: np.ndarray) -> np.ndarray:
+        """Every body's copy of its shape's array `field`, shifted by offset[b]."""
+        stacked = np.concatenate([getattr(t, field) for t in trees])
+        sizes = np.array([getattr(t, field).size for t in trees], dtype=np.int64)
+        begin = np.concatenate(([0], np.cumsum(sizes)[:-1]))[shape]
+        count = sizes[shape]
+        local = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
+        return stacked[np.repeat(begin, count) + local], np.repeat(offset, count)
 
-    return BodyTrees(
-        root=root,
-        order=np.concatenate([t.order + coarse_start[b] for b, t in enumerate(parts)]),
-        lo=np.concatenate([t.lo + coarse_start[b] for b, t in enumerate(parts)]),
-        hi=np.concatenate([t.hi + coarse_start[b] for b, t in enumerate(parts)]),
-        first=np.concatenate([children(t.first, root[b]) for b, t in enumerate(parts)]),
-        second=np.concatenate([children(t.second, root[b]) for b, t in enumerate(parts)]),
-    )
+    node_counts = np.array([t.lo.size for t in trees], dtype=np.int64)[shape]
+    root = np.concatenate(([0], np.cumsum(node_counts)[:-1])).astype(np.int64)
+    start = np.asarray(coarse_start[:-1], dtype=np.int64)
+    out = {}
+    for field, offset in (("order", start), ("lo", start), ("hi", start)):
+        values, shift = per_body(field, offset)
+        out[field] = values + shift
+    for field in ("first", "second"):
+        values, shift = per_body(field, root)
+        out[field] = np.where(values >= 0, values + shift, -1)
+    return BodyTrees(root=root, **out)

@@ -51,7 +51,7 @@ hexadecapole-order error, (1/NODE_OPEN)^4 of the node's absolute charge). Measur
 @dataclass(frozen=True)
 class Clusters:
     """centre (C, 3) m, reach2 (C,) m^2 (-1: never opened), lump (3 C, 3) m; child_start
-    (C + 1,), child (M,): the patches of each coarse patch; coarse_start (B + 1,); and what
+    (C + 1,), child (M,): the patches of each coarse patch; and what
     fits the lumped charges: parent3 (3 M,) the coarse patch of each source, offset (3 M, 2) m
     its in-plane offsets (x_s - c) . e_a, fit (C, 3, 3), single (C,) unsplit coarse patches
     and their patch, single_patch (C,). Above them the bodies' trees (bem/cluster_tree.py),
@@ -62,7 +62,6 @@ class Clusters:
     lump: np.ndarray
     child_start: np.ndarray
     child: np.ndarray
-    coarse_start: np.ndarray
     parent3: np.ndarray
     offset: np.ndarray
     fit: np.ndarray
@@ -150,14 +149,12 @@ def no_proxies() -> tuple:
 
 
 def _trees(bodies: Bodies, memo: dict) -> BodyTrees:
-    """The bodies' coarse-patch trees (bem/cluster_tree.py), each shape's built once."""
-    shapes = []
-    for k, mesh in enumerate(bodies.meshes):
-        key = ("tree", k)
-        if key not in memo:
-            memo[key] = shape_tree(np.asarray(mesh.centre))
-        shapes.append(memo[key])
-    return body_trees(bodies.shape, bodies.coarse_start, shapes)
+    """The bodies' coarse-patch trees (bem/cluster_tree.py), built once for the run (the
+    bodies and their coarse meshes do not change)."""
+    if "trees" not in memo:
+        shapes = [shape_tree(np.asarray(mesh.centre)) for mesh in bodies.meshes]
+        memo["trees"] = body_trees(bodies.shape, bodies.coarse_start, shapes)
+    return memo["trees"]
 
 
 def coarse_points(bodies: Bodies, memo: dict) -> list[np.ndarray]:
@@ -229,7 +226,6 @@ def build_clusters(
         lump=lump.reshape(-1, 3),
         child_start=child_start.astype(np.int64),
         child=order.astype(np.int64),
-        coarse_start=bodies.coarse_start.astype(np.int64),
         parent3=parent3,
         offset=offset,
         fit=fit,
