@@ -119,12 +119,12 @@ class Clusters:
         (list_start (B + 1,), body_list), leaving out patch target_patch[i] (or -1); in
         chunks of targets, calling check() before each. proxies (bem/proxy.py): a listed
         body seen from beyond its check sphere acts through its upward charges."""
-        geometry = self._geometry(sources, charge) + (proxies or no_proxies())
-        for part in chunks(targets.shape[0], check):
-            kernels.cluster_normal_field(
-                *columns(targets[part]), *columns(normal[part]), target_body[part],
-                target_patch[part], *geometry, list_start, body_list, out[part],
-            )  # fmt: skip
+        field, potential = np.empty((targets.shape[0], 3)), np.empty(targets.shape[0])
+        self.field_potential(
+            targets, target_body, sources, charge, list_start, body_list, field, potential,
+            check, proxies, target_patch,
+        )  # fmt: skip
+        out[:] = np.einsum("ij,ij->i", normal, field)
 
     def field_potential(
         self, targets, target_body, sources, charge, list_start, body_list, field, potential,

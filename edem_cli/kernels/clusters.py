@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from edem_cli.kernels.coulomb import INV_FOUR_PI, field_terms, store_field
+from edem_cli.kernels.coulomb import field_terms, store_field
 from edem_cli.kernels.multipole import multipole_terms
 
 SOURCES_PER_PATCH = 3
@@ -81,27 +81,6 @@ def _cluster_sum(
                             )
                             ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
     return ex, ey, ez, phi
-
-
-@njit(cache=True, parallel=True, fastmath=True)
-def cluster_normal_field(
-    tx, ty, tz, nx, ny, nz, target_body, target_patch,
-    sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-    child_start, child, tree, node_centre, node_reach2, moment,
-    bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, out,
-):  # fmt: skip
-    """out[i] = n_i . field at target i of the bodies body_list[list_start[b]:list_start[b+1]]
-    (b = target_body[i]) (module docstring); the target's own patch target_patch[i] (or -1)
-    is left out."""
-    for i in prange(tx.shape[0]):
-        stack = np.empty(STACK, dtype=np.int64)
-        ex, ey, ez, _ = _cluster_sum(
-            tx[i], ty[i], tz[i], target_body[i], target_patch[i],
-            sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-            child_start, child, tree, node_centre, node_reach2, moment,
-            bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, stack,
-        )  # fmt: skip
-        out[i] = (nx[i] * ex + ny[i] * ey + nz[i] * ez) * INV_FOUR_PI
 
 
 @njit(cache=True, parallel=True, fastmath=True)
