@@ -39,6 +39,9 @@ GLYPH_CASE = case_text(
 PARAVIEW_SCRIPT = Path(__file__).parent / "viewers" / "paraview_glyphs.py"
 CRASHED = (-6, -11, 134, 139)
 """Exit codes of a process that SIGABRT or SIGSEGV killed (directly, or through a shell)."""
+DISPLAY_RETRIES = 3
+"""ParaView runs again this many times after a crash at its display probe (twice in a row
+was seen with a pour and the suite beside it on 2 cores)."""
 
 
 @pytest.fixture(scope="module")
@@ -140,9 +143,11 @@ def test_paraview_opens_the_run_and_draws_each_ellipsoid_along_its_long_axis(gly
     command = ["xvfb-run", "-a", "-f", tmp_path / "Xauthority", "pvbatch", PARAVIEW_SCRIPT,
                glyph_run / "trajectory.xdmf", picture, report]  # fmt: skip
     result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=300)
-    if result.returncode in CRASHED:
+    for _ in range(DISPLAY_RETRIES):
+        if result.returncode not in CRASHED:
+            break
         # ParaView 5.11 now and then crashes probing the virtual display's OpenGL on a busy
-        # machine, before it reads anything: that is the display, not the file. Once more.
+        # machine, before it reads anything: that is the display, not the file. Again.
         result = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True,
                                 timeout=300)  # fmt: skip
     assert result.returncode == 0, result.stderr[-3000:]
