@@ -23,6 +23,8 @@ from edem_cli.kernels.multipole import multipole_terms
 SOURCES_PER_PATCH = 3
 STACK = 128
 """Deepest node stack of a visit (a k-d tree of a million patches is 17 levels deep)."""
+BLOCK = 64
+"""Targets per work-space allocation."""
 
 
 @njit(cache=True, fastmath=True)
@@ -93,12 +95,14 @@ def cluster_field_potential(
 ):  # fmt: skip
     """field (T, 3) and potential (T,) at each target from the bodies of its list (module
     docstring), leaving out the target's own patch target_patch[i] (or -1)."""
-    for i in prange(tx.shape[0]):
-        stack = np.empty(STACK, dtype=np.int64)
-        ex, ey, ez, phi = _cluster_sum(
-            tx[i], ty[i], tz[i], target_body[i], target_patch[i],
-            sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-            child_start, child, tree, node_centre, node_reach2, moment,
-            bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, stack,
-        )  # fmt: skip
-        store_field(field, potential, i, ex, ey, ez, phi, False)
+    count = tx.shape[0]
+    for block in prange((count + BLOCK - 1) // BLOCK):
+        stack = np.empty(STACK, dtype=np.int64)  # work space, once per block of targets
+        for i in range(block * BLOCK, min(count, (block + 1) * BLOCK)):
+            ex, ey, ez, phi = _cluster_sum(
+                tx[i], ty[i], tz[i], target_body[i], target_patch[i],
+                sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
+                child_start, child, tree, node_centre, node_reach2, moment,
+                bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, stack,
+            )  # fmt: skip
+            store_field(field, potential, i, ex, ey, ez, phi, False)
