@@ -1,8 +1,11 @@
 """The induced-charge solver of the electrostatics stage (docs/physics.md sections 5-6).
 
 `InducedCharge` owns what is fixed for a run (which bodies take part, their meshes, the block
-preconditioner, the backend) and the warm start: the bound charge density of every coarse patch
-from the last solve (patches are fixed in the particle frame, so it is an excellent guess).
+preconditioner, the backend) and the warm start: the bound charge density of every patch of the
+last solve with the patch's collocation point in its body's normalised frame. Patches are fixed
+in the particle frame, so it is an excellent guess: a solve with the same patches takes it as
+it is; after a change of the refinement pattern each new patch takes the density of the nearest
+old patch of its body (the patches away from the changed zones are the same ones).
 """
 
 from __future__ import annotations
@@ -11,12 +14,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from edem_cli.bem.clusters import build_clusters
 from edem_cli.bem.contact_gap import separated_positions
 from edem_cli.bem.forces import electrostatic_forces
 from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
 from edem_cli.bem.near import Frames, OperatorCorrections, operator_corrections, pair_corrections
+from edem_cli.bem.own_pairs import OwnPairCache
 from edem_cli.bem.registry import make_backend
 from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
 from edem_cli.config.models import Electrostatics
@@ -81,6 +86,8 @@ class InducedCharge:
         self.backend.check = check
         self.blocks = ShapeBlocks(self.bodies)
         self.layout_memo: dict = {}
+        self.own_pairs = OwnPairCache()
+        """Own-body near corrections of the last solve (bem/own_pairs.py)."""
         self.bound_density = np.zeros(self.bodies.coarse_count)
         """Warm start: bound charge density (C/m^2) per coarse patch, area-weighted over
         children ..."""
@@ -89,16 +96,22 @@ class InducedCharge:
         what the forces used (written as frames/surface_charge)."""
         self.warm_pattern = np.zeros(0, dtype=np.uint8)
         self.warm_bound = np.zeros(0)
-        """... and per patch of the last solve with its refinement pattern (Patches.pattern),
-        used when the next solve has the same patches."""
+        self.warm_point = np.zeros((0, 3))
+        self.warm_body_start = np.zeros(0, dtype=np.int64)
+        """... and per patch of the last solve: its refinement pattern (Patches.pattern), the
+        bound density, the collocation point in the normalised particle frame and where each
+        body's patches start (empty point: the coarse densities serve)."""
 
     def warm_state(self) -> dict[str, np.ndarray]:
         """The warm start, as a checkpoint keeps it (copies): bound_density, pattern,
-        patch_bound_density and neutral_bound_density (see __init__)."""
+        patch_bound_density, patch_point, patch_body_start and neutral_bound_density (see
+        __init__)."""
         return {
             "bound_density": self.bound_density.copy(),
             "pattern": self.warm_pattern.copy(),
             "patch_bound_density": self.warm_bound.copy(),
+            "patch_point": self.warm_point.copy(),
+            "patch_body_start": self.warm_body_start.copy(),
             "neutral_bound_density": self.neutral_bound_density.copy(),
         }
 
@@ -107,6 +120,9 @@ class InducedCharge:
         self.bound_density = np.array(arrays["bound_density"], dtype=float)
         self.warm_pattern = np.array(arrays.get("pattern", np.zeros(0)), dtype=np.uint8)
         self.warm_bound = np.array(arrays["patch_bound_density"], dtype=float)
+        # a checkpoint of an older edem has no patch points: the coarse densities serve
+        self.warm_point = np.array(arrays.get("patch_point", np.zeros((0, 3))), dtype=float)
+        self.warm_body_start = np.array(arrays.get("patch_body_start", np.zeros(0)), dtype=np.int64)
         self.neutral_bound_density = np.array(arrays["neutral_bound_density"], dtype=float)
 
     @property
@@ -149,12 +165,9 @@ class InducedCharge:
         shapes = np.array([m.semi_axes for m in bodies.meshes]).reshape(-1, 3)[bodies.shape]
         frames = Frames(rotation, position[meshed], bodies.scale, 1.0 / shapes**2)
         self.check()
-        corrections = operator_corrections(patches, frames, self.check)
+        corrections = operator_corrections(patches, frames, self.own_pairs, self.check)
         rhs = self._rhs(patches, position)
-        if patches.pattern == self.warm_pattern.tobytes():
-            guess = patches.free_density + self.warm_bound  # same patches as last time
-        else:
-            guess = patches.free_density + self.bound_density[patches.parent]
+        guess = patches.free_density + self._warm_bound(patches)
         plan = self.blocks.plan(patches, corrections, clusters, self.check)
         sigma, report = gmres(
             lambda s: plan.apply(self.backend, s),
@@ -229,4 +242,23 @@ class InducedCharge:
     def _store_warm_start(self, patches: Patches, sigma: np.ndarray) -> None:
         self.warm_pattern = np.frombuffer(patches.pattern, dtype=np.uint8).copy()
         self.warm_bound = sigma - patches.free_density
+        self.warm_point = patches.frame.centre.copy()
+        self.warm_body_start = patches.body_start.copy()
         self.bound_density = self._coarse(patches, self.warm_bound)
+
+    def _warm_bound(self, patches: Patches) -> np.ndarray:
+        """(M,) first guess of the bound density (module docstring): the last solve's own when
+        the patches are the same, else the nearest old patch's of the same body, else (no
+        patch points kept) the coarse parent's."""
+        if patches.pattern == self.warm_pattern.tobytes():
+            return self.warm_bound
+        if self.warm_body_start.size != patches.body_start.size or not self.warm_point.size:
+            return self.bound_density[patches.parent]
+        # one tree for all bodies: each body's normalised frame shifted clear of the others
+        count = patches.body_start.size - 1
+        spacing = 4.0 * max(np.abs(patches.frame.centre).max(), np.abs(self.warm_point).max())
+        shift = np.array([spacing, 0.0, 0.0])
+        old_body = np.repeat(np.arange(count), np.diff(self.warm_body_start))
+        old = self.warm_point + old_body[:, None] * shift
+        _, nearest = cKDTree(old).query(patches.frame.centre + patches.body[:, None] * shift)
+        return self.warm_bound[nearest]

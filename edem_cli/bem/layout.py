@@ -132,13 +132,15 @@ def classify_bodies(
 @dataclass(frozen=True)
 class FramePatches:
     """The same patches in their body's particle frame, normalised to a smallest semi-axis of
-    1: centre, normal (M, 3), area, curvature (M,), corners (M, 3, 3)."""
+    1: centre, normal (M, 3), area, curvature (M,), corners (M, 3, 3), and the 3-point rule's
+    points source (M, 3, 3)."""
 
     centre: np.ndarray
     normal: np.ndarray
     area: np.ndarray
     curvature: np.ndarray
     corners: np.ndarray
+    source: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -269,7 +271,7 @@ def build_patches(
     if bodies.meshed.size == 0:
         empty, none = np.zeros((0, 3)), np.zeros(0)
         index = np.zeros(0, dtype=np.int64)
-        frame = FramePatches(empty, empty, none, none, np.zeros((0, 3, 3)))
+        frame = FramePatches(empty, empty, none, none, *(np.zeros((2, 0, 3, 3))))
         return Patches(
             empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index,
             np.zeros(0, dtype=bool), none, none, none, empty, none, frame,
@@ -337,7 +339,7 @@ def build_patches(
         free_density=(charge[bodies.meshed] / surface)[body],
         source=source.reshape(-1, 3),
         size=np.sqrt(4.0 / np.sqrt(3.0) * area),
-        frame=FramePatches(centre, normal, unit_area, curvature, corners),
+        frame=FramePatches(centre, normal, unit_area, curvature, corners, unit_sources),
         pattern=pattern,
     )
 

@@ -55,6 +55,23 @@ PAIR_CHUNK = 20_000
 """Near integrals per call: between calls the solve looks at the stop request."""
 
 
+def accurate_integrals(local, corners, inverse_square_semi, check=never) -> np.ndarray:
+    """(K, 5) kernels/near_field.patch_integrals of unit density over normalised patches with
+    corners (K, 3, 3) at targets local (K, 3) in their frames (1/semi^2 (K, 3)), in chunks of
+    PAIR_CHUNK, calling check() before each."""
+    exact = np.empty((local.shape[0], 5))
+    for lo in range(0, local.shape[0], PAIR_CHUNK):
+        check()
+        part = slice(lo, lo + PAIR_CHUNK)
+        patch_integrals(
+            np.ascontiguousarray(local[part]),
+            np.ascontiguousarray(corners[part]),
+            np.ascontiguousarray(inverse_square_semi[part]),
+            exact[part],
+        )
+    return exact
+
+
 def _differences(
     patches: Patches, frames: Frames, targets: np.ndarray, pairs: np.ndarray, check=never
 ):
@@ -66,16 +83,9 @@ def _differences(
         np.einsum("kij,kj->ki", frames.rotation[c], targets[t] - frames.centre[c])
         / frames.scale[c][:, None]
     )
-    exact = np.empty((pairs.shape[0], 5))
-    for lo in range(0, pairs.shape[0], PAIR_CHUNK):
-        check()
-        part = slice(lo, lo + PAIR_CHUNK)
-        patch_integrals(
-            np.ascontiguousarray(local[part]),
-            np.ascontiguousarray(patches.frame.corners[j[part]]),
-            np.ascontiguousarray(frames.inverse_square_semi[c[part]]),
-            exact[part],
-        )
+    exact = accurate_integrals(
+        local, patches.frame.corners[j], frames.inverse_square_semi[c], check
+    )
     fit = patches.frame.area[j] / exact[:, 4]  # the pieces' area to the patch's own
     field = np.einsum("kji,kj->ki", frames.rotation[c], exact[:, :3]) * fit[:, None]
     potential = exact[:, 3] * fit * frames.scale[c]
@@ -104,14 +114,23 @@ class OperatorCorrections:
         return np.bincount(self.target, weights=self.normal * sigma[self.source], minlength=count)
 
 
-def operator_corrections(patches: Patches, frames: Frames, check=never) -> OperatorCorrections:
-    """The operator's near corrections (module docstring); check: stop.py."""
+def operator_corrections(
+    patches: Patches, frames: Frames, own_pairs, check=never
+) -> OperatorCorrections:
+    """The operator's near corrections (module docstring); check: stop.py. Pairs within a
+    body come from own_pairs (bem/own_pairs.py, OwnPairCache: in the body's normalised
+    frame, kept from solve to solve)."""
     pairs = near_pairs(patches.position, patches.position, NEAR_FACTOR * patches.size)
     i, j = pairs[:, 0], pairs[:, 1]
-    keep = (i != j) & ((patches.body[i] != patches.body[j]) | patches.refined[patches.body[j]])
-    pairs = pairs[keep]
-    field, _ = _differences(patches, frames, patches.position, pairs, check)
-    normal = np.einsum("ki,ki->k", patches.normal[pairs[:, 0]], field)
+    across = patches.body[i] != patches.body[j]
+    pairs = pairs[(i != j) & (across | patches.refined[patches.body[j]])]
+    across = patches.body[pairs[:, 0]] != patches.body[pairs[:, 1]]
+    normal = np.empty(pairs.shape[0])
+    field, _ = _differences(patches, frames, patches.position, pairs[across], check)
+    normal[across] = np.einsum("ki,ki->k", patches.normal[pairs[across, 0]], field)
+    normal[~across] = own_pairs.normal_corrections(
+        patches, frames.inverse_square_semi, pairs[~across], check
+    )
     return OperatorCorrections(pairs[:, 0], pairs[:, 1], normal)
 
 
