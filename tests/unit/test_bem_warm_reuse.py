@@ -50,9 +50,10 @@ def test_kept_own_pair_corrections_equal_fresh_ones_and_the_inertial_frame_sums(
     moved[1, 0] -= 0.02 * MICRON
     second = solver.solve(moved, QUATERNION)
     assert second.patches.pattern != first.patches.pattern
-    own = second.patches.body[second.corrections.target] == second.patches.body[
-        second.corrections.source
-    ]
+    own = (
+        second.patches.body[second.corrections.target]
+        == second.patches.body[second.corrections.source]
+    )
     assert own.sum() > 1000
     assert solver.own_pairs.reused > 0.5 * own.sum()
     assert solver.own_pairs.reused < own.sum()  # the changed zone was integrated again
