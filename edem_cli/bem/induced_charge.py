@@ -31,6 +31,8 @@ from edem_cli.stop import never
 
 CONTACT_GAP = Electrostatics().contact_gap
 """The case file's default [electrostatics] contact_gap (bem/contact_gap.py)."""
+TOLERANCE = Electrostatics().tolerance
+"""The case file's default [electrostatics] tolerance (GMRES relative residual)."""
 
 
 @dataclass
@@ -58,7 +60,7 @@ class InducedCharge:
         medium_permittivity: float,
         external_field,
         patches_per_unit_sphere: int = 956,
-        tolerance: float = 1e-6,
+        tolerance: float = TOLERANCE,
         backend: str = "auto",
         refine: bool = True,
         cache_dir=None,

@@ -25,6 +25,7 @@ every sum (kernels/near_field.py), and the areas of a coarse patch's children su
 from __future__ import annotations
 
 import hashlib
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -349,9 +350,10 @@ def near_pairs(targets: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> n
     (j, i): the pairs whose 3-point values the near corrections replace."""
     if targets.shape[0] == 0 or centres.shape[0] == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    hits = cKDTree(targets).query_ball_point(centres, radii, return_sorted=True)
-    counts = np.array([len(h) for h in hits], dtype=np.int64)
-    if counts.sum() == 0:
+    hits = cKDTree(targets).query_ball_point(centres, radii, return_sorted=True, workers=-1)
+    counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
+    total = int(counts.sum())
+    if total == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    target = np.concatenate([np.asarray(h, dtype=np.int64) for h in hits if len(h)])
+    target = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=total)
     return np.column_stack((target, np.repeat(np.arange(centres.shape[0]), counts)))

@@ -124,7 +124,9 @@ class Electrostatics(Strict):
     enabled: bool = False
     patches_per_unit_sphere: Annotated[int, Field(ge=20)] = 956
     """Mesh resolution: triangle count on a sphere; other shapes scale with surface area."""
-    tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-6
+    tolerance: Annotated[float, Field(gt=0, lt=1)] = 1e-4
+    """GMRES relative residual ||b - A sigma|| / ||b||: 1e-4 moves the forces by a few parts in
+    a million of the largest (docs/physics.md section 5.9)."""
     backend: _registered(BACKENDS) = "auto"
     """A name of bem/registry.py's BACKENDS (Coulomb sums), or "auto"."""
     update_every: Annotated[int, Field(ge=1)] | None = None

@@ -27,6 +27,8 @@ checkpoint_every = 100
 [electrostatics]
 enabled = true
 update_every = 1
+tolerance = 1e-8  # solves long enough to be interrupted in the middle
+patches_per_unit_sphere = 2500
 [[material]]
 name = "glass"
 density = 2500.0
