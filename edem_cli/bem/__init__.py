@@ -4,6 +4,7 @@
     solve.py           the boundary-element operator, its preconditioner, GMRES
     induced_charge.py  InducedCharge: one solve per call, warm-started (the stage's solver)
     forces.py          forces, torques and energy from a solved surface charge
+    near.py            near corrections; own_pairs.py: a body's own, kept between solves
     backends.py        Coulomb sums: direct and fmm; proxy.py: near direct, far equivalent
     registry.py        the backends by name (the electrostatics.backend key)
 
