@@ -5,7 +5,8 @@
     python -m edem_cli.perf.electrostatics --cases 2 --backends proxy,fmm
     python -m edem_cli.perf.electrostatics --cases 4 --repeats 3
 
-Cases (relative permittivity 2.5 in vacuum, 956 patches per sphere, tolerance 1e-6):
+Cases 1-3: relative permittivity 2.5 in vacuum, 956 patches per sphere, tolerance 1e-6 (the
+figures of record were taken so; the case-file default is 1e-4):
   1. one sphere (R = 1 mm, 956 patches) with a point charge at d/R = 0.5 and 2 from its
      surface; the charge moves by 1e-4 R per step (warm start), `repeats` steps;
   2. 100 charged ellipsoids of semi-axes (1.0, 0.5, 0.5) mm (1594 patches each, M = 159,400)
@@ -32,11 +33,13 @@ import statistics
 
 import numpy as np
 
-from edem_cli.bem.induced_charge import InducedCharge
+from edem_cli.bem.induced_charge import TOLERANCE, InducedCharge
 from edem_cli.kernels.quaternion import from_euler
 from edem_cli.perf.host import describe_host
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
+CASE_TOLERANCE = 1e-6
+"""GMRES tolerance of cases 1-3 (case 4 takes the default)."""
 
 
 def _peak_gb() -> float:
@@ -65,7 +68,13 @@ def case_point_charge(repeats: int) -> None:
         position = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, radius * (1.0 + gap)]])
         quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
         solver = InducedCharge(
-            semi, np.array([0.0, charge]), np.array([2.5, 1.0]), 1.0, np.zeros(3), backend="direct"
+            semi,
+            np.array([0.0, charge]),
+            np.array([2.5, 1.0]),
+            1.0,
+            np.zeros(3),
+            tolerance=CASE_TOLERANCE,
+            backend="direct",
         )
         first = solver.solve(position, quaternion)
         t, it, worst = _median_solves(solver, position, quaternion, repeats, 1e-4 * radius, rng)
@@ -101,6 +110,7 @@ def _many_bodies(count: int, backend: str, repeats: int, cold: bool) -> tuple:
         np.full(count, 2.5),
         1.0,
         np.array([1e5, 0.0, 0.0]),
+        tolerance=CASE_TOLERANCE,
         backend=backend,
     )
     cold_solution = solver.solve(position, quaternion)
@@ -159,7 +169,7 @@ def case_lammps(repeats: int) -> None:
     quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (count, 1))
     semi = np.full((count, 3), radius)
     results = {}
-    for label, patches, tolerance in (("default", 956, 1e-6), ("reference", 2500, 1e-8)):
+    for label, patches, tolerance in (("default", 956, TOLERANCE), ("reference", 2500, 1e-8)):
         solver = InducedCharge(
             semi, charge, np.full(count, 5.0), 1.0, np.zeros(3), patches, tolerance
         )
