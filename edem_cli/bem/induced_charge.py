@@ -20,7 +20,13 @@ from edem_cli.bem.clusters import build_clusters
 from edem_cli.bem.contact_gap import separated_positions
 from edem_cli.bem.forces import electrostatic_forces
 from edem_cli.bem.layout import Bodies, Patches, bounding_radius, build_patches, classify_bodies
-from edem_cli.bem.near import Frames, OperatorCorrections, operator_corrections, pair_corrections
+from edem_cli.bem.near import (
+    Frames,
+    OperatorCorrections,
+    close_patch_pairs,
+    operator_corrections,
+    pair_corrections,
+)
 from edem_cli.bem.own_pairs import OwnPairCache
 from edem_cli.bem.registry import make_backend
 from edem_cli.bem.solve import ShapeBlocks, SolveReport, gmres
@@ -167,7 +173,10 @@ class InducedCharge:
         shapes = np.array([m.semi_axes for m in bodies.meshes]).reshape(-1, 3)[bodies.shape]
         frames = Frames(rotation, position[meshed], bodies.scale, 1.0 / shapes**2)
         self.check()
-        corrections = operator_corrections(patches, frames, self.own_pairs, self.check)
+        close = close_patch_pairs(patches)  # both kinds of corrections start from them
+        corrections = operator_corrections(patches, frames, self.own_pairs, self.check, close)
+        # the force corrections need only the pairs across bodies (a few per cent)
+        close = close[patches.body[close[:, 0]] != patches.body[close[:, 1]]]
         rhs = self._rhs(patches, position)
         guess = patches.free_density + self._warm_bound(patches)
         plan = self.blocks.plan(patches, corrections, clusters, self.check)
@@ -185,7 +194,7 @@ class InducedCharge:
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches,
             sigma,
-            pair_corrections(patches, frames, position[bodies.point], self.check),
+            pair_corrections(patches, frames, position[bodies.point], self.check, close),
             position[meshed],
             position[bodies.point],
             self.charge[bodies.point],

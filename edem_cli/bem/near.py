@@ -114,13 +114,20 @@ class OperatorCorrections:
         return np.bincount(self.target, weights=self.normal * sigma[self.source], minlength=count)
 
 
+def close_patch_pairs(patches: Patches) -> np.ndarray:
+    """(K, 2) pairs (t, j) of patches with |r_t - r_j| < NEAR_FACTOR h_j, t == j included
+    (bem/layout.py, near_pairs): what both kinds of corrections start from."""
+    return near_pairs(patches.position, patches.position, NEAR_FACTOR * patches.size)
+
+
 def operator_corrections(
-    patches: Patches, frames: Frames, own_pairs, check=never
+    patches: Patches, frames: Frames, own_pairs, check=never, close=None
 ) -> OperatorCorrections:
-    """The operator's near corrections (module docstring); check: stop.py. Pairs within a
-    body come from own_pairs (bem/own_pairs.py, OwnPairCache: in the body's normalised
-    frame, kept from solve to solve)."""
-    pairs = near_pairs(patches.position, patches.position, NEAR_FACTOR * patches.size)
+    """The operator's near corrections (module docstring); check: stop.py; close: the
+    patches' close_patch_pairs (computed when not given). Pairs within a body come from
+    own_pairs (bem/own_pairs.py, OwnPairCache: in the body's normalised frame, kept from
+    solve to solve)."""
+    pairs = close_patch_pairs(patches) if close is None else close
     i, j = pairs[:, 0], pairs[:, 1]
     across = patches.body[i] != patches.body[j]
     pairs = pairs[(i != j) & (across | patches.refined[patches.body[j]])]
@@ -163,13 +170,14 @@ class PairCorrections:
 
 
 def pair_corrections(
-    patches: Patches, frames: Frames, point_position: np.ndarray, check=never
+    patches: Patches, frames: Frames, point_position: np.ndarray, check=never, close=None
 ) -> PairCorrections:
-    """The force and energy corrections of one patch set (module docstring); check: stop.py."""
+    """The force and energy corrections of one patch set (module docstring); check: stop.py;
+    close: the patches' close_patch_pairs (computed when not given)."""
     m = patches.count
     radius = NEAR_FACTOR * patches.size
     # unordered pairs of patches of different bodies closer than either one's near radius
-    both = near_pairs(patches.position, patches.position, radius)  # (t, j): |.| < r_j
+    both = close_patch_pairs(patches) if close is None else close  # (t, j): |.| < r_j
     both = both[(patches.body[both[:, 0]] != patches.body[both[:, 1]])]
     unordered = np.unique(np.sort(both, axis=1), axis=0).reshape(-1, 2)
     i, j = unordered[:, 0], unordered[:, 1]
