@@ -130,8 +130,8 @@ def operator_corrections(
     pairs = close_patch_pairs(patches) if close is None else close
     i, j = pairs[:, 0], pairs[:, 1]
     across = patches.body[i] != patches.body[j]
-    pairs = pairs[(i != j) & (across | patches.refined[patches.body[j]])]
-    across = patches.body[pairs[:, 0]] != patches.body[pairs[:, 1]]
+    keep = (i != j) & (across | patches.refined[patches.body[j]])
+    pairs, across = pairs[keep], across[keep]
     normal = np.empty(pairs.shape[0])
     field, _ = _differences(patches, frames, patches.position, pairs[across], check)
     normal[across] = np.einsum("ki,ki->k", patches.normal[pairs[across, 0]], field)
