@@ -176,7 +176,8 @@ class InducedCharge:
         close = close_patch_pairs(patches)  # both kinds of corrections start from them
         corrections = operator_corrections(patches, frames, self.own_pairs, self.check, close)
         # the force corrections need only the pairs across bodies (a few per cent)
-        close = close[patches.body[close[:, 0]] != patches.body[close[:, 1]]]
+        across = close[patches.body[close[:, 0]] != patches.body[close[:, 1]]]
+        del close
         rhs = self._rhs(patches, position)
         guess = patches.free_density + self._warm_bound(patches)
         plan = self.blocks.plan(patches, corrections, clusters, self.check)
@@ -194,7 +195,7 @@ class InducedCharge:
         body_force, body_torque, point_force, energy = electrostatic_forces(
             patches,
             sigma,
-            pair_corrections(patches, frames, position[bodies.point], self.check, close),
+            pair_corrections(patches, frames, position[bodies.point], self.check, across),
             position[meshed],
             position[bodies.point],
             self.charge[bodies.point],

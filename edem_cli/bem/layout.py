@@ -272,7 +272,8 @@ def build_patches(
     if bodies.meshed.size == 0:
         empty, none = np.zeros((0, 3)), np.zeros(0)
         index = np.zeros(0, dtype=np.int64)
-        frame = FramePatches(empty, empty, none, none, *(np.zeros((2, 0, 3, 3))))
+        no_triangles = np.zeros((0, 3, 3))
+        frame = FramePatches(empty, empty, none, none, no_triangles, no_triangles)
         return Patches(
             empty, empty, none, none, index, np.zeros(1, dtype=np.int64), index,
             np.zeros(0, dtype=bool), none, none, none, empty, none, frame,

@@ -72,32 +72,41 @@ def accurate_integrals(local, corners, inverse_square_semi, check=never) -> np.n
     return exact
 
 
+def frame_differences(
+    patches: Patches, inverse_square_semi: np.ndarray, local: np.ndarray, j: np.ndarray, check=never
+):
+    """Per pair (target k, patch j[k]): accurate minus 3-point field (K, 3) and potential (K,)
+    of patch j's unit density at local[k] (K, 3), all in the normalised frame of j's body
+    (kernel units, lengths in smallest semi-axes); inverse_square_semi (B, 3) of the bodies'
+    normalised shapes."""
+    frame = patches.frame
+    exact = accurate_integrals(local, frame.corners[j], inverse_square_semi[patches.body[j]], check)
+    fit = frame.area[j] / exact[:, 4]  # the pieces' area to the patch's own
+    rule = np.empty((j.size, 4))
+    three_point_values(
+        *columns(local),
+        *columns(frame.source.reshape(-1, 3)),
+        np.repeat(frame.area / 3.0, 3),
+        np.column_stack((np.arange(j.size), j)),
+        rule,
+    )
+    return exact[:, :3] * fit[:, None] - rule[:, :3], exact[:, 3] * fit - rule[:, 3]
+
+
 def _differences(
     patches: Patches, frames: Frames, targets: np.ndarray, pairs: np.ndarray, check=never
 ):
     """Per pair (target t, patch j): accurate minus 3-point field (K, 3) and potential (K,)
-    at targets[t] of patch j's unit density (kernel units)."""
+    at targets[t] of patch j's unit density (kernel units): frame_differences at the target
+    taken into j's frame, and back."""
     t, j = pairs[:, 0], pairs[:, 1]
     c = patches.body[j]
     local = (
         np.einsum("kij,kj->ki", frames.rotation[c], targets[t] - frames.centre[c])
         / frames.scale[c][:, None]
     )
-    exact = accurate_integrals(
-        local, patches.frame.corners[j], frames.inverse_square_semi[c], check
-    )
-    fit = patches.frame.area[j] / exact[:, 4]  # the pieces' area to the patch's own
-    field = np.einsum("kji,kj->ki", frames.rotation[c], exact[:, :3]) * fit[:, None]
-    potential = exact[:, 3] * fit * frames.scale[c]
-    rule = np.empty((pairs.shape[0], 4))
-    three_point_values(
-        *columns(targets),
-        *columns(patches.source),
-        np.repeat(patches.area / 3.0, 3),
-        pairs,
-        rule,
-    )
-    return field - rule[:, :3], potential - rule[:, 3]
+    field, potential = frame_differences(patches, frames.inverse_square_semi, local, j, check)
+    return np.einsum("kji,kj->ki", frames.rotation[c], field), potential * frames.scale[c]
 
 
 @dataclass(frozen=True)

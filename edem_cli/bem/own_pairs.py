@@ -20,10 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from edem_cli.bem.backends import columns
 from edem_cli.bem.layout import Patches
-from edem_cli.bem.near import accurate_integrals
-from edem_cli.kernels.coulomb import three_point_values
+from edem_cli.bem.near import frame_differences
 from edem_cli.stop import never
 
 
@@ -51,21 +49,9 @@ def frame_normal_corrections(
     """(K,) n_t . (accurate - 3-point) field at patch t's collocation point of patch j's unit
     density, for pairs (K, 2) (t, j) on one body, in the body's normalised frame;
     inverse_square_semi (B, 3) of the bodies' normalised shapes."""
-    frame = patches.frame
     t, j = pairs[:, 0], pairs[:, 1]
-    exact = accurate_integrals(
-        frame.centre[t], frame.corners[j], inverse_square_semi[patches.body[j]], check
-    )
-    field = exact[:, :3] * (frame.area[j] / exact[:, 4])[:, None]  # pieces' area to the patch's
-    rule = np.empty((pairs.shape[0], 4))
-    three_point_values(
-        *columns(frame.centre),
-        *columns(frame.source.reshape(-1, 3)),
-        np.repeat(frame.area / 3.0, 3),
-        pairs,
-        rule,
-    )
-    return np.einsum("ki,ki->k", frame.normal[t], field - rule[:, :3])
+    field, _ = frame_differences(patches, inverse_square_semi, patches.frame.centre[t], j, check)
+    return np.einsum("ki,ki->k", patches.frame.normal[t], field)
 
 
 class OwnPairCache:
