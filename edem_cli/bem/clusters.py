@@ -13,7 +13,8 @@ the children's 3-point sources. The error of the lumped field is of quadrupole o
 
     reach_P = OPEN rho_P + NEAR_FACTOR h_P      (h_P the largest child size)
 
-from c uses the lumps; a closer one sums the children, so every operator pair that
+from c uses the lumps; a closer one sums the children (stored in child order: one range of
+sources per coarse patch, one loop), so every operator pair that
 bem/near.py corrects (closer than NEAR_FACTOR sizes of the source patch) sees the children's
 own sources. A force pair admitted by the size of a much larger target patch (bodies whose
 smallest semi-axes differ by more than about 5:1) may see the lump instead: its correction is
@@ -54,7 +55,10 @@ class Clusters:
     (C + 1,), child (M,): the patches of each coarse patch; and what
     fits the lumped charges: parent3 (3 M,) the coarse patch of each source, offset (3 M, 2) m
     its in-plane offsets (x_s - c) . e_a, fit (C, 3, 3), single (C,) unsplit coarse patches
-    and their patch, single_patch (C,). Above them the bodies' trees (bem/cluster_tree.py),
+    and their patch, single_patch (C,); for the sums, child_source (3 M,) the 3-point
+    sources in child order (those of child[m] at 3 m..3 m + 2), rank (M,) each patch's
+    place m in it, parent (M,) its coarse patch and child_position (3 M, 3) m the sources so
+    ordered. Above them the bodies' trees (bem/cluster_tree.py),
     with node_centre (N, 3) m and node_reach2 (N,) m^2 (kernels/multipole.py, node_reach)."""
 
     centre: np.ndarray
@@ -67,6 +71,10 @@ class Clusters:
     fit: np.ndarray
     single: np.ndarray
     single_patch: np.ndarray
+    child_source: np.ndarray
+    rank: np.ndarray
+    parent: np.ndarray
+    child_position: np.ndarray
     trees: BodyTrees
     node_centre: np.ndarray
     node_reach2: np.ndarray
@@ -102,12 +110,15 @@ class Clusters:
         return out
 
     def _geometry(self, sources, charge):
+        """The kernels' source arguments; sources (3 M, 3) must be the patches' own (their
+        child order is fixed at build_clusters)."""
         charge = np.ascontiguousarray(charge)
         t = self.trees
         return (
-            *columns(sources), charge, *columns(self.lump),
+            *columns(self.child_position), charge[self.child_source], *columns(self.lump),
             self.lump_charges(charge), *columns(self.centre), self.reach2,
-            self.child_start, self.child, (t.root, t.first, t.second, t.lo, t.hi, t.order),
+            self.child_start, self.child, self.parent, self.rank,
+            (t.root, t.first, t.second, t.lo, t.hi, t.order),
             self.node_centre, self.node_reach2, self.moments(sources, charge),
         )  # fmt: skip
 
@@ -145,7 +156,8 @@ class Clusters:
 def no_proxies() -> tuple:
     """The proxies argument of the kernels when no body is seen through upward charges."""
     none = np.zeros(1)
-    return (none, none, none, -np.ones(1), none, none, none, none, 0)
+    return (none, none, none, -np.ones(1), none, none, none, none, 0,
+            -np.ones(1), none, none, none, none, 0)  # fmt: skip
 
 
 def _trees(bodies: Bodies, memo: dict) -> BodyTrees:
@@ -214,6 +226,9 @@ def build_clusters(
     single = children == 1
     single_patch = order[child_start[:-1]]
     lump[single] = patches.source.reshape(-1, 3, 3)[single_patch[single]]  # its own sources
+    child_source = (3 * order[:, None] + np.arange(3)).ravel()
+    rank = np.empty_like(order)
+    rank[order] = np.arange(order.size)
     trees = _trees(bodies, memo)
     ranked = np.concatenate((np.zeros((1, 3)), np.cumsum(middle[trees.order], axis=0)))
     node_centre = (ranked[trees.hi] - ranked[trees.lo]) / (trees.hi - trees.lo)[:, None]
@@ -231,6 +246,10 @@ def build_clusters(
         fit=fit,
         single=single,
         single_patch=single_patch,
+        child_source=child_source,
+        rank=rank,
+        parent=patches.parent.astype(np.int64),
+        child_position=patches.source[child_source],
         trees=trees,
         node_centre=node_centre,
         node_reach2=node_reach2,

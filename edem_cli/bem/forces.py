@@ -94,13 +94,15 @@ def electrostatic_forces(
     )
 
     own_bound = np.zeros(3 * m)
-    if free.any() and clusters is not None:  # two-level, each body its own list
-        field_own = np.empty((3 * m, 3))
+    if free.any() and clusters is not None:  # two-level, each charged body its own list
+        charged = np.flatnonzero(free != 0.0)  # only a free charge sees its own bound charge
+        field_own, own_charged = np.empty((charged.size, 3)), np.empty(charged.size)
         clusters.field_potential(
-            patches.source, gauss_body, patches.source, bound,
+            patches.source[charged], gauss_body[charged], patches.source, bound,
             np.arange(count + 1, dtype=np.int64), np.arange(count, dtype=np.int64),
-            field_own, own_bound, check, target_patch=np.repeat(np.arange(m), 3),
+            field_own, own_charged, check, target_patch=charged // 3,
         )  # fmt: skip
+        own_bound[charged] = own_charged
     elif free.any():  # only a charged body's free charge sees its own bound charge
         own_bound = own_body_field_potential(
             patches.source,

@@ -10,7 +10,8 @@ For each meshed body (centre c, bounding radius R = its largest semi-axis):
 Bodies b, c are far when D >= DOWN_CHECK R_b + UP_CHECK R_c and D >= DOWN_EQUIV R_b +
 UP_EQUIV R_c (D the centre distance). Near pairs are summed two-level (bem/clusters.py:
 coarse patches lumped, opened close to the target), and a target at least NEAR_PROXY_FROM R_c
-from a near body's centre sees it through that body's upward charges. Costs per product: K M
+from a near body's centre sees it through that body's upward charges (the coarse ones from
+beyond COARSE_CHECK R_c). Costs per product: K M
 for the upward and downward steps, K K' per far pair (K' = K or COARSE_POINTS), the two-level
 sums over near pairs: linear in M at a fixed number of bodies, and with a B^2 K K' term that
 stays small up to a few hundred bodies (measured in perf/electrostatics.py). The pair table
@@ -168,12 +169,19 @@ class ProxyBackend(DirectBackend):
         return out
 
     def _body_proxies(self, upward: list) -> tuple:
-        """What the two-level sums need to see a near body through its fine upward charges
-        from targets beyond NEAR_PROXY_FROM R: centres (B, 3), (NEAR_PROXY_FROM R)^2 (B,),
-        the charges' x, y, z, q (B K,) and K."""
-        reach2 = (NEAR_PROXY_FROM * self.radius) ** 2
-        charge = np.ascontiguousarray(upward[3].ravel())
-        return (*columns(self.centre), reach2, *upward[:3], charge, self.unit.shape[0])
+        """What the two-level sums need to see a near body through its upward charges: from
+        targets beyond NEAR_PROXY_FROM R the fine ones, beyond COARSE_CHECK R the coarse
+        ones (outside its own check sphere a set is as accurate as on it, and the coarse set
+        is a third of the cost). Centres (B, 3), (NEAR_PROXY_FROM R)^2 (B,), the fine
+        charges' x, y, z, q (B K,) and K, then (COARSE_CHECK R)^2 and the same for the
+        coarse set."""
+        fine = np.ascontiguousarray(upward[3].ravel())
+        coarse = np.ascontiguousarray(upward[7].ravel())
+        return (
+            *columns(self.centre), (NEAR_PROXY_FROM * self.radius) ** 2, *upward[:3], fine,
+            self.unit.shape[0], (COARSE_CHECK * self.radius) ** 2, *upward[4:7], coarse,
+            self.coarse_unit.shape[0],
+        )  # fmt: skip
 
     def field_potential_others(self, targets, target_body, sources, charge, start):
         """Targets: the M patches of the B meshed bodies, then point charges; sources: the

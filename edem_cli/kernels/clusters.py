@@ -3,11 +3,13 @@
 A body's sources are grouped by coarse patch (bem/clusters.py; an unrefined body's coarse
 patches are their own only children) and its coarse patches by a tree (bem/cluster_tree.py).
 A body seen from beyond its proxy check sphere (bem/proxy.py) acts through its upward
-equivalent charges; otherwise its tree is visited from the root: a node whose reach the
-target is beyond acts through its octupole moments (kernels/multipole.py); in a leaf node,
-a target farther than reach_P from the centre of coarse patch P sees P's children through
-three lumped charges (same total charge and in-plane dipole); a closer target sums the
-children's 3-point sources one by one. Kernel units as kernels/coulomb.py: field
+equivalent charges (the coarse set beyond that set's own, larger check sphere); otherwise
+its tree is visited from the root: a node whose reach the target is beyond acts through its
+octupole moments (kernels/multipole.py); in a leaf node, a target farther than reach_P from
+the centre of coarse patch P sees P's children through three lumped charges (same total
+charge and in-plane dipole); a closer target sums the children's 3-point sources one by one.
+The sources come in child order (all of a coarse patch's children's sources in one range:
+bem/clusters.py), so that this sum is one loop. Kernel units as kernels/coulomb.py: field
 q (r - s)/(4 pi |r - s|^3), potential q/(4 pi |r - s|). Parallel over targets, each target's
 sum in a fixed order: the same bits for any thread count.
 """
@@ -30,8 +32,9 @@ BLOCK = 64
 @njit(cache=True, fastmath=True)
 def _cluster_sum(
     xi, yi, zi, b, own, sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-    child_start, child, tree, node_centre, node_reach2, moment,
-    bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, stack,
+    child_start, child, parent, rank, tree, node_centre, node_reach2, moment,
+    bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
+    coarse_reach2, cux, cuy, cuz, coarse_charge, k_coarse, list_start, body_list, stack,
 ):  # fmt: skip
     """(E_x, E_y, E_z, phi) times 4 pi at (xi, yi, zi), a target of body b, from the bodies
     body_list[list_start[b]:list_start[b + 1]], leaving out patch `own` (or -1)."""
@@ -41,7 +44,15 @@ def _cluster_sum(
         c = body_list[t]
         if k_up > 0:
             dx, dy, dz = xi - bx[c], yi - by[c], zi - bz[c]
-            if dx * dx + dy * dy + dz * dz > proxy_reach2[c]:
+            distance2 = dx * dx + dy * dy + dz * dz
+            if distance2 > coarse_reach2[c]:
+                for q in range(c * k_coarse, (c + 1) * k_coarse):
+                    fx, fy, fz, f = field_terms(
+                        coarse_charge[q], xi - cux[q], yi - cuy[q], zi - cuz[q]
+                    )
+                    ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
+                continue
+            if distance2 > proxy_reach2[c]:
                 for q in range(c * k_up, (c + 1) * k_up):
                     fx, fy, fz, f = field_terms(up_charge[q], xi - ux[q], yi - uy[q], zi - uz[q])
                     ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
@@ -73,15 +84,20 @@ def _cluster_sum(
                         )
                         ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
                 else:
-                    for m in range(child_start[p], child_start[p + 1]):
-                        j = child[m]
-                        if j == own:
-                            continue
-                        for q in range(SOURCES_PER_PATCH * j, SOURCES_PER_PATCH * (j + 1)):
+                    # The children's sources are contiguous (child order): one loop without
+                    # branches, which the compiler vectorises; the own patch's part is then
+                    # taken out again (it is finite: the target is its collocation point).
+                    lo = SOURCES_PER_PATCH * child_start[p]
+                    for q in range(lo, SOURCES_PER_PATCH * child_start[p + 1]):
+                        fx, fy, fz, f = field_terms(charge[q], xi - sx[q], yi - sy[q], zi - sz[q])
+                        ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
+                    if own >= 0 and parent[own] == p:
+                        at = SOURCES_PER_PATCH * rank[own]
+                        for q in range(at, at + SOURCES_PER_PATCH):
                             fx, fy, fz, f = field_terms(
                                 charge[q], xi - sx[q], yi - sy[q], zi - sz[q]
                             )
-                            ex, ey, ez, phi = ex + fx, ey + fy, ez + fz, phi + f
+                            ex, ey, ez, phi = ex - fx, ey - fy, ez - fz, phi - f
     return ex, ey, ez, phi
 
 
@@ -89,8 +105,9 @@ def _cluster_sum(
 def cluster_field_potential(
     tx, ty, tz, target_body, target_patch,
     sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-    child_start, child, tree, node_centre, node_reach2, moment,
-    bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list,
+    child_start, child, parent, rank, tree, node_centre, node_reach2, moment,
+    bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
+    coarse_reach2, cux, cuy, cuz, coarse_charge, k_coarse, list_start, body_list,
     field, potential,
 ):  # fmt: skip
     """field (T, 3) and potential (T,) at each target from the bodies of its list (module
@@ -102,7 +119,9 @@ def cluster_field_potential(
             ex, ey, ez, phi = _cluster_sum(
                 tx[i], ty[i], tz[i], target_body[i], target_patch[i],
                 sx, sy, sz, charge, lx, ly, lz, lump_charge, cx, cy, cz, reach2,
-                child_start, child, tree, node_centre, node_reach2, moment,
-                bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up, list_start, body_list, stack,
+                child_start, child, parent, rank, tree, node_centre, node_reach2, moment,
+                bx, by, bz, proxy_reach2, ux, uy, uz, up_charge, k_up,
+                coarse_reach2, cux, cuy, cuz, coarse_charge, k_coarse, list_start, body_list,
+                stack,
             )  # fmt: skip
             store_field(field, potential, i, ex, ey, ez, phi, False)
