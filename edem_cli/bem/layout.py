@@ -47,6 +47,8 @@ NEAR_SIZE = 0.04
 """Patch size at contact, as a fraction of the body's smallest semi-axis."""
 NEAR_SLOPE = 0.15
 """Growth of the patch size with the distance to the nearest other body (dimensionless)."""
+QUERY_CHUNK = 100_000
+"""Centres per k-d query of near_pairs (its memory grows with the pairs of a chunk)."""
 MAX_PATCHES_PER_BODY = 40_000
 """Refinement of one body stops here (a very close point charge could ask for more)."""
 
@@ -351,10 +353,17 @@ def near_pairs(targets: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> n
     (j, i): the pairs whose 3-point values the near corrections replace."""
     if targets.shape[0] == 0 or centres.shape[0] == 0:
         return np.zeros((0, 2), dtype=np.int64)
-    hits = cKDTree(targets).query_ball_point(centres, radii, return_sorted=True, workers=-1)
-    counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
-    total = int(counts.sum())
-    if total == 0:
-        return np.zeros((0, 2), dtype=np.int64)
-    target = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=total)
-    return np.column_stack((target, np.repeat(np.arange(centres.shape[0]), counts)))
+    tree = cKDTree(targets)
+    parts = [np.zeros((0, 2), dtype=np.int64)]
+    # in chunks of centres: the query's lists of Python integers take about 40 bytes a pair
+    for lo in range(0, centres.shape[0], QUERY_CHUNK):
+        hits = tree.query_ball_point(
+            centres[lo : lo + QUERY_CHUNK], radii[lo : lo + QUERY_CHUNK], return_sorted=True,
+            workers=-1,
+        )  # fmt: skip
+        counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
+        total = int(counts.sum())
+        target = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=total)
+        patch = np.repeat(np.arange(lo, lo + len(hits)), counts)
+        parts.append(np.column_stack((target, patch)))
+    return np.concatenate(parts)

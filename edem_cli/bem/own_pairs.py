@@ -24,6 +24,9 @@ from edem_cli.bem.layout import Patches
 from edem_cli.bem.near import frame_differences
 from edem_cli.stop import never
 
+MEMORY_CHUNK = 1_000_000
+"""Pairs per pass of frame_normal_corrections: its work arrays take about 250 bytes a pair."""
+
 
 def patch_keys(patches: Patches) -> np.ndarray:
     """(M, 11) body, frame corners (9) and frame area of every patch: what makes it the same
@@ -49,9 +52,14 @@ def frame_normal_corrections(
     """(K,) n_t . (accurate - 3-point) field at patch t's collocation point of patch j's unit
     density, for pairs (K, 2) (t, j) on one body, in the body's normalised frame;
     inverse_square_semi (B, 3) of the bodies' normalised shapes."""
-    t, j = pairs[:, 0], pairs[:, 1]
-    field, _ = frame_differences(patches, inverse_square_semi, patches.frame.centre[t], j, check)
-    return np.einsum("ki,ki->k", patches.frame.normal[t], field)
+    out = np.empty(pairs.shape[0])
+    for lo in range(0, pairs.shape[0], MEMORY_CHUNK):  # a first solve has tens of millions
+        t, j = pairs[lo : lo + MEMORY_CHUNK, 0], pairs[lo : lo + MEMORY_CHUNK, 1]
+        field, _ = frame_differences(
+            patches, inverse_square_semi, patches.frame.centre[t], j, check
+        )
+        out[lo : lo + MEMORY_CHUNK] = np.einsum("ki,ki->k", patches.frame.normal[t], field)
+    return out
 
 
 class OwnPairCache:
