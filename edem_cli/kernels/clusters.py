@@ -86,7 +86,8 @@ def _cluster_sum(
                 else:
                     # The children's sources are contiguous (child order): one loop without
                     # branches, which the compiler vectorises; the own patch's part is then
-                    # taken out again (it is finite: the target is its collocation point).
+                    # taken out again (it is finite: a target is the patch's collocation point
+                    # or one of its sources, where the kernel gives zero).
                     lo = SOURCES_PER_PATCH * child_start[p]
                     for q in range(lo, SOURCES_PER_PATCH * child_start[p + 1]):
                         fx, fy, fz, f = field_terms(charge[q], xi - sx[q], yi - sy[q], zi - sz[q])
