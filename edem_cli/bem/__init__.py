@@ -2,6 +2,7 @@
 
     layout.py          which bodies carry patches; the patch set of one solve (refinement)
     solve.py           the boundary-element operator, its preconditioner, GMRES
+    near_smoother.py   the preconditioner's second step: close pairs across bodies, sparse
     induced_charge.py  InducedCharge: one solve per call, warm-started (the stage's solver)
     forces.py          forces, torques and energy from a solved surface charge
     near.py            near corrections; own_pairs.py: a body's own, kept between solves

@@ -20,7 +20,8 @@ two-level when the backend is clustered (bem/clusters.py), else directly, with i
 corrections. Preconditioner: block Jacobi with each group's LU factors of kbar I + dkappa
 Nself: refined patches are restricted to their parent (area-weighted mean), the block system
 solved, the result prolonged to the children, and the children's deviation from their parent
-scaled by the inverse diagonal.
+scaled by the inverse diagonal; then the close pairs across bodies, solved sparse
+(bem/near_smoother.py).
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from scipy.linalg import lu_factor, lu_solve
 from edem_cli.bem.backends import columns
 from edem_cli.bem.layout import Bodies, Patches, near_pairs
 from edem_cli.bem.near import NEAR_FACTOR, OperatorCorrections
+from edem_cli.bem.near_smoother import NearSmoother
 from edem_cli.kernels.coulomb import block_normal_field, normal_field, rows_times_matrix_transposed
 from edem_cli.kernels.near_field import gauss_points, patch_integrals
 from edem_cli.stop import never
@@ -149,6 +151,9 @@ class SolvePlan:
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
         weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
         self.coarse_weight = np.where(weight > 0, weight, 1.0)
+        self.smoother = NearSmoother(
+            patches, corrections, self.diagonal, self.restrict, self.coarse_off_diagonal
+        )
 
     def source_charge(self, sigma: np.ndarray) -> np.ndarray:
         """(3 M,) the charge of each 3-point source for densities sigma (M,)."""
@@ -197,16 +202,32 @@ class SolvePlan:
         field += self.corrections.normal_field(sigma, p.count)
         return p.kbar * sigma + p.dkappa * field
 
-    def precondition(self, residual: np.ndarray) -> np.ndarray:
+    def restrict(self, values: np.ndarray) -> np.ndarray:
+        """(C,) the area-weighted mean of values (M,) over each coarse patch's children."""
         p = self.patches
-        coarse = (
-            np.bincount(p.parent, weights=residual * p.area, minlength=self.coarse_count)
+        return (
+            np.bincount(p.parent, weights=values * p.area, minlength=self.coarse_count)
             / self.coarse_weight
         )
+
+    def coarse_off_diagonal(self, coarse: np.ndarray) -> np.ndarray:
+        """(C,) (Nself - diag Nself) coarse on every body: the own-body coupling of the coarse
+        patches without the self-terms."""
+        out = np.empty_like(coarse)
+        for _, index, _, size, block, _ in self.groups:
+            rows = coarse[index].reshape(-1, size)
+            out[index] = (apply_block(block, rows) - rows * np.diagonal(block)).ravel()
+        return out
+
+    def precondition(self, residual: np.ndarray) -> np.ndarray:
+        """Block Jacobi (module docstring), then the near smoother (bem/near_smoother.py)."""
+        p = self.patches
+        coarse = self.restrict(residual)
         solved = np.zeros_like(coarse)
         for _, index, _, size, _, factors in self.groups:
             solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
-        return solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
+        block_jacobi = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
+        return self.smoother.smooth(residual, block_jacobi)
 
 
 def gmres(
