@@ -152,7 +152,7 @@ class SolvePlan:
         weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
         self.coarse_weight = np.where(weight > 0, weight, 1.0)
         self.smoother = NearSmoother(
-            patches, corrections, self.diagonal, self.restrict, self.coarse_off_diagonal
+            patches, corrections, self.diagonal, self.restrict, self.coarse_off_diagonal, check
         )
 
     def source_charge(self, sigma: np.ndarray) -> np.ndarray:

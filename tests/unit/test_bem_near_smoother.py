@@ -1,20 +1,24 @@
 """The preconditioner's near smoother (bem/near_smoother.py) against the assembled operator."""
 
 import numpy as np
+import scipy.sparse.linalg
 
+from edem_cli.bem import near_smoother
 from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.bem.solve import gmres
 
 SEMI = np.array([1e-3, 5e-4, 5e-4])
 
 
-def _touching_pair():
-    """Two prolate spheroids side by side, touching (the solve sees them contact_gap apart),
-    with charges of opposite sign, kt 5 and 3, in a field; coarse meshes, direct sums."""
+def _touching_pairs(pairs: int = 1):
+    """Pairs of prolate spheroids side by side, touching (the solve sees them contact_gap
+    apart), the pairs 5 mm apart; charges of opposite sign, kt 5 and 3, in a field; coarse
+    meshes, direct sums."""
+    count = 2 * pairs
     solver = InducedCharge(
-        np.tile(SEMI, (2, 1)),
-        np.array([2e-12, -1e-12]),
-        np.array([5.0, 3.0]),
+        np.tile(SEMI, (count, 1)),
+        np.tile([2e-12, -1e-12], pairs),
+        np.tile([5.0, 3.0], pairs),
         1.0,
         np.array([0.0, 0.0, 1e5]),
         patches_per_unit_sphere=60,
@@ -22,11 +26,14 @@ def _touching_pair():
         backend="direct",
         refine=False,
     )
-    position = np.array([[0.0, 0.0, 0.0], [0.0, 2.0 * SEMI[1], 0.0]])
-    quaternion = np.tile([0.0, 0.0, 0.0, 1.0], (2, 1))
-    solution = solver.solve(position, quaternion)
+    solution = solver.solve(_positions(pairs), np.tile([0.0, 0.0, 0.0, 1.0], (count, 1)))
     plan = solver.blocks.plan(solution.patches, solution.corrections)
     return solver, solution, plan
+
+
+def _positions(pairs: int) -> np.ndarray:
+    pair = np.arange(2 * pairs) // 2
+    return np.column_stack((5e-3 * pair, 2.0 * SEMI[1] * (np.arange(2 * pairs) % 2), 0.0 * pair))
 
 
 def _dense(solver, plan) -> np.ndarray:
@@ -36,7 +43,7 @@ def _dense(solver, plan) -> np.ndarray:
 
 
 def test_sparse_system_holds_the_operator_entries_of_close_pairs_across_bodies():
-    solver, _, plan = _touching_pair()
+    solver, _, plan = _touching_pairs()
     dense = _dense(solver, plan)
     matrix = plan.smoother.matrix.toarray()
     body = plan.patches.body
@@ -68,8 +75,8 @@ def test_preconditioner_is_exact_for_an_unrefined_body_alone():
 
 
 def test_smoother_saves_iterations_at_contact_and_keeps_the_solution():
-    solver, _, plan = _touching_pair()
-    rhs = solver._rhs(plan.patches, np.array([[0.0, 0.0, 0.0], [0.0, 2.0 * SEMI[1], 0.0]]))
+    solver, _, plan = _touching_pairs()
+    rhs = solver._rhs(plan.patches, _positions(1))
     guess = plan.patches.free_density
 
     def operator(sigma):
@@ -88,3 +95,13 @@ def test_smoother_saves_iterations_at_contact_and_keeps_the_solution():
     assert with_smoother[1].iterations <= 0.7 * without[1].iterations  # measured 5 and 9
     scale = np.abs(without[0]).max()
     assert np.abs(with_smoother[0] - without[0]).max() <= 1e-4 * scale
+
+
+def test_contact_zones_factorised_in_batches_solve_as_one(monkeypatch):
+    monkeypatch.setattr(near_smoother, "BATCH_ROWS", 5)  # each pair's contact zone alone
+    _, _, plan = _touching_pairs(3)
+    smoother = plan.smoother
+    assert len(smoother.batches) == 3
+    values = np.random.default_rng(5).standard_normal(plan.patches.count)
+    whole = scipy.sparse.linalg.spsolve(smoother.matrix.tocsc(), values)
+    assert np.abs(smoother.solve(values) - whole).max() <= 1e-12 * np.abs(whole).max()
