@@ -53,9 +53,7 @@ class NearSmoother:
     a function z_c (C,) -> (Nself - diag Nself) z_c on every coarse patch of the groups;
     check: stop.py."""
 
-    def __init__(
-        self, patches, corrections, diagonal, restrict, coarse_product, check=never
-    ):  # fmt: skip
+    def __init__(self, patches, corrections, diagonal, restrict, coarse_product, check=never):
         self.patches = patches
         self.restrict = restrict
         self.coarse_product = coarse_product
