@@ -33,7 +33,8 @@ def _touching_pairs(pairs: int = 1):
 
 def _positions(pairs: int) -> np.ndarray:
     pair = np.arange(2 * pairs) // 2
-    return np.column_stack((5e-3 * pair, 2.0 * SEMI[1] * (np.arange(2 * pairs) % 2), 0.0 * pair))
+    side = np.arange(2 * pairs) % 2  # the second body of each pair, along y
+    return np.column_stack((5e-3 * pair, 2.0 * SEMI[1] * side, np.zeros(2 * pairs)))
 
 
 def _dense(solver, plan) -> np.ndarray:
