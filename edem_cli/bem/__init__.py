@@ -7,6 +7,7 @@
     forces.py          forces, torques and energy from a solved surface charge
     near.py            near corrections; own_pairs.py: a body's own, kept between solves
     backends.py        Coulomb sums: direct and fmm; proxy.py: near direct, far equivalent
+    octree.py          all bodies' sums at once by fmm.py's octree fast multipole method
     registry.py        the backends by name (the electrostatics.backend key)
 
 This file imports nothing, so that the case models can validate a backend name without

@@ -100,6 +100,10 @@ class DirectBackend:
     """Whether the backend sums refined bodies two-level (bem/clusters.py); the direct sums
     are exact."""
 
+    sums_own_bodies = False
+    """Whether the operator's sums come from all_normal_field (every body's patches at once,
+    bem/octree.py) instead of normal_field plus each body's own part."""
+
     def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
         """Bodies' centres and bounding radii, and the patch clusters, before a solve (used by
         the proxy backend)."""

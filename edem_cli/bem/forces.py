@@ -7,7 +7,9 @@ charge q_i = sigma_i a_i sits at its three 3-point sources (a third each); on me
     F_b = sum_{s in b} Q_s E_other(x_s),   M_b = sum_{s in b} (x_s - x_b) x Q_s E_other(x_s),
 
 E_other = E_ext + the field of every charge not on b (b's own charges exert no net force on
-it). Between two bodies this is a sum of point-charge pair forces, so action equals reaction
+it: a backend that sums all bodies at once (bem/octree.py) gives the field of every charge
+but those of the source's own patch, whose own-body pairs cancel in F_b and M_b). Between two
+bodies this is a sum of point-charge pair forces, so action equals reaction
 and angular momentum is kept exactly; close patch pairs add the antisymmetric corrections of
 bem/near.py. A point charge q at x feels q E_other(x). The energy, whose gradient is minus
 these forces for fixed free charges and external field sources, is
@@ -61,9 +63,15 @@ def electrostatic_forces(
     sources = np.concatenate((patches.source, point_position))
     target_body = np.concatenate((gauss_body, count + np.arange(points)))
     start = np.concatenate((patches.source_start, 3 * m + 1 + np.arange(points)))
-    field, potential = backend.field_potential_others(
-        sources, target_body, sources, source_charge, start
-    )
+    if backend.sums_own_bodies:  # all charges but each target's own patch's (see below)
+        own = np.full((3 * m + points, 3), -1, dtype=np.int64)
+        own[: 3 * m] = np.arange(3 * m).reshape(-1, 3).repeat(3, axis=0)
+        own[3 * m :, 0] = 3 * m + np.arange(points)
+        field, potential = backend.all_field_potential(sources, source_charge, own)
+    else:
+        field, potential = backend.field_potential_others(
+            sources, target_body, sources, source_charge, start
+        )
     potential += corrections.potentials(sigma, 3 * m + points)
     field = field / eps + external_field
     potential /= eps
@@ -93,29 +101,36 @@ def electrostatic_forces(
         count,
     )
 
-    own_bound = np.zeros(3 * m)
+    # phi' of the energy: the other bodies' sums plus the own bound charge, or the sums
+    # over all bodies (which hold the own body's free and bound charges but the own patch's)
+    # less the own free charge
+    own_part = np.zeros(3 * m)
+    own_charge, sign = (free, -1.0) if backend.sums_own_bodies else (bound, 1.0)
     if free.any() and clusters is not None:  # two-level, each charged body its own list
         charged = np.flatnonzero(free != 0.0)  # only a free charge sees its own bound charge
         field_own, own_charged = np.empty((charged.size, 3)), np.empty(charged.size)
         clusters.field_potential(
-            patches.source[charged], gauss_body[charged], patches.source, bound,
+            patches.source[charged], gauss_body[charged], patches.source, own_charge,
             np.arange(count + 1, dtype=np.int64), np.arange(count, dtype=np.int64),
             field_own, own_charged, check, target_patch=charged // 3,
         )  # fmt: skip
-        own_bound[charged] = own_charged
+        own_part[charged] = sign * own_charged
     elif free.any():  # only a charged body's free charge sees its own bound charge
-        own_bound = own_body_field_potential(
-            patches.source,
-            gauss_body,
-            np.repeat(np.arange(m), 3),
-            patches.source,
-            bound,
-            patches.source_start,
-            check,
-        )[1]
+        own_part = (
+            sign
+            * own_body_field_potential(
+                patches.source,
+                gauss_body,
+                np.repeat(np.arange(m), 3),
+                patches.source,
+                own_charge,
+                patches.source_start,
+                check,
+            )[1]
+        )
     own_disk = np.repeat((sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0, 3)
     energy = (
-        0.5 * free @ (potential[: 3 * m] + (own_bound + own_disk) / eps)
+        0.5 * free @ (potential[: 3 * m] + (own_part + own_disk) / eps)
         + free @ phi_ext[: 3 * m]
         + 0.5 * bound @ phi_ext[: 3 * m]
         + 0.5 * point_charge @ potential[3 * m :]

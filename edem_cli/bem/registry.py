@@ -7,8 +7,10 @@ Backend protocol below; bem/solve.py and bem/forces.py call it). Built in:
     fmm      fmm3dpy's Laplace FMM, run 100 times tighter than the solver tolerance, O(M)
     proxy    two-level sums over near bodies and over refined bodies' own patches (coarse
              patches lumped, bem/clusters.py), equivalent charges between far bodies
+    octree   one octree fast multipole method over all patches of all bodies, own bodies
+             included, for the operator and the force pass (bem/octree.py, bem/fmm.py), O(M)
 
-and "auto", which takes `direct` up to AUTO_DIRECT_MAX charges and `proxy` above. Entries
+and "auto", which takes `direct` up to AUTO_DIRECT_MAX charges and `octree` above. Entries
 build their backend on demand, so this module imports nothing heavy. To add one, register a
 BackendEntry here or from any module imported before the case is validated
 (docs/architecture.md, "Add an electrostatics backend").
@@ -27,7 +29,7 @@ from edem_cli.registry import Registry
 AUTO = "auto"
 AUTO_DIRECT_MAX = 1_000
 """backend = "auto" sums directly up to this many charges (one coarse body and a few point
-charges) and with `proxy` above."""
+charges) and with `octree` above."""
 
 
 class Backend(Protocol):
@@ -90,14 +92,23 @@ def _proxy(tolerance: float) -> Backend:
 
 BACKENDS.register("direct", BackendEntry(_direct, "exact pairwise sums, O(M^2)"))
 BACKENDS.register("fmm", BackendEntry(_fmm, "fmm3dpy Laplace FMM, O(M)"))
+
+
+def _octree(tolerance: float) -> Backend:
+    from edem_cli.bem.octree import OctreeBackend
+
+    return OctreeBackend(tolerance)
+
+
 BACKENDS.register("proxy", BackendEntry(_proxy, "direct near, equivalent charges far"))
+BACKENDS.register("octree", BackendEntry(_octree, "one octree FMM over all patches, O(M)"))
 
 
 def resolved_backend(name: str, charges: int) -> str:
     """The registered backend that `name` means for this many charges ("auto": direct up to
-    AUTO_DIRECT_MAX, proxy above)."""
+    AUTO_DIRECT_MAX, octree above)."""
     if name == AUTO:
-        return "direct" if charges <= AUTO_DIRECT_MAX else "proxy"
+        return "direct" if charges <= AUTO_DIRECT_MAX else "octree"
     return BACKENDS.check(name)
 
 

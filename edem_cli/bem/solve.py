@@ -195,12 +195,37 @@ class SolvePlan:
     def apply(self, backend, sigma: np.ndarray) -> np.ndarray:
         """A sigma (see the module docstring)."""
         p = self.patches
-        field = backend.normal_field(
-            p.position, p.normal, p.body, p.source, self.source_charge(sigma), p.source_start
-        )
-        field += self.own_normal_field(sigma)
+        if backend.sums_own_bodies:
+            field = backend.all_normal_field(p, self.source_charge(sigma))
+            field += self.own_part_beyond_point_sums(sigma)
+        else:
+            field = backend.normal_field(
+                p.position, p.normal, p.body, p.source, self.source_charge(sigma), p.source_start
+            )
+            field += self.own_normal_field(sigma)
         field += self.corrections.normal_field(sigma, p.count)
         return p.kbar * sigma + p.dkappa * field
+
+    def own_part_beyond_point_sums(self, sigma: np.ndarray) -> np.ndarray:
+        """(M,) what a body's own part adds to the 3-point sums over all other patches of every
+        body: the self-term on refined bodies (their near corrections come separately), and
+        on coarse bodies their block less the 3-point sums over their own other patches."""
+        p = self.patches
+        out = p.self_term * sigma
+        plain_rows = np.flatnonzero(~p.refined[p.body])
+        if plain_rows.size:
+            blocks = np.empty(p.count)
+            for rows, _, plain, size, block, _ in self.groups:
+                rows = rows[plain]
+                blocks[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
+            point_sums = np.empty(plain_rows.size)
+            normal_field(
+                *columns(p.position), *columns(p.normal), p.body, *columns(p.source),
+                self.source_charge(sigma), p.source_start, True, np.arange(p.count),
+                plain_rows, point_sums,
+            )  # fmt: skip
+            out[plain_rows] = blocks[plain_rows] - point_sums
+        return out
 
     def restrict(self, values: np.ndarray) -> np.ndarray:
         """(C,) the area-weighted mean of values (M,) over each coarse patch's children."""

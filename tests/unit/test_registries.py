@@ -119,7 +119,7 @@ def test_backend_recipe_a_registered_backend_is_validated_and_used():
 
 def test_auto_picks_a_registered_backend():
     assert type(make_backend(AUTO, 10, 1e-6)).__name__ == "DirectBackend"
-    assert type(make_backend(AUTO, 10**6, 1e-6)).__name__ == "ProxyBackend"
+    assert type(make_backend(AUTO, 10**6, 1e-6)).__name__ == "OctreeBackend"
 
 
 class _StepsWriter(Cadence):

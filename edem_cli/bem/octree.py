@@ -1,0 +1,50 @@
+"""The `octree` backend: the operator's and the force pass's sums by one fast multipole method
+over every patch of every body (bem/fmm.py).
+
+A product of the boundary-element operator needs, at each patch, the normal field of the
+3-point sources of all other patches, of its own body and of the others alike
+(bem/solve.py, SolvePlan.apply); the octree takes them in one pass whose cost grows linearly
+with the patch count however the patches crowd near contacts. The tree is built once per patch
+set and kept for the products of its solve. The force pass sums at the 3-point sources
+themselves, all charges but those of the source's own patch (bem/forces.py). Point charges
+and external fields are summed directly (field_at).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from edem_cli.bem.backends import DirectBackend
+from edem_cli.bem.fmm import FmmTree, order_for
+from edem_cli.bem.layout import Patches
+
+
+class OctreeBackend(DirectBackend):
+    sums_own_bodies = True
+    clustered = True
+    """The clusters serve the energy's own-body term (bem/forces.py)."""
+
+    def __init__(self, tolerance: float = 1e-4):
+        super().__init__()
+        self.order = order_for(tolerance)
+        """Expansion order of the operator's sums (bem/fmm.py)."""
+        self._patches = None
+        self._tree = None
+
+    def all_normal_field(self, patches: Patches, charge: np.ndarray) -> np.ndarray:
+        """(M,) n_i . field at each patch of every source (S,) but its own patch's three."""
+        if self._patches is not patches:
+            self._tree = None  # the old tree's memory goes before the new one is built
+            own = np.arange(3 * patches.count, dtype=np.int64).reshape(-1, 3)
+            self._tree = FmmTree(
+                patches.source, patches.position, own, order=self.order, check=self.check
+            )
+            self._patches = patches
+        field, _ = self._tree.sums(charge)
+        return np.einsum("ij,ij->i", patches.normal, field)
+
+    def all_field_potential(self, points: np.ndarray, charge: np.ndarray, own: np.ndarray):
+        """Field (S, 3) and potential (S,) at each of the points (S, 3) of the charges at all
+        of them but its own, own[i] (S, k) (-1: none): the force pass (bem/forces.py)."""
+        tree = FmmTree(points, points, own, order=self.order, check=self.check)
+        return tree.sums(charge)
