@@ -37,10 +37,10 @@ _TABLES: dict[int, tuple] = {}
 
 
 def order_for(tolerance: float) -> int:
-    """The expansion order for a solve at this GMRES tolerance: ORDER down to 1e-4, two more
+    """The expansion order for a solve at this GMRES tolerance: ORDER down to 1e-4, one more
     for each factor of ten below (the error falls about threefold an order), at most
     MAX_ORDER."""
-    extra = max(0.0, 2.0 * np.log10(1e-4 / tolerance))
+    extra = max(0.0, np.log10(1e-4 / tolerance))
     return int(min(MAX_ORDER, ORDER + np.ceil(extra - 1e-9)))
 
 
@@ -155,10 +155,9 @@ class FmmTree:
             hi = min(self.roots.size, lo + ROOTS_PER_CALL)
             kernels.far_and_near(
                 self.far_start[lo : hi + 1], self.near_start[lo : hi + 1], self.far, self.near,
-                self.centre, tab.degree, tab.minus_one, tab.minus_two, tab.factorial,
-                tab.m2l_sum, tab.m2l_count, multipole, local, self.source_range,
-                self.target_range, *self.source_columns, self.targets, sorted_charge, field,
-                potential,
+                self.centre, tab.recurrence_index, tab.recurrence_weight, tab.m2l_sum,
+                tab.m2l_count, multipole, local, self.source_range, self.target_range,
+                *self.source_columns, self.targets, sorted_charge, field, potential,
             )  # fmt: skip
         for nodes in self.levels[1:]:
             kernels.shift_locals(

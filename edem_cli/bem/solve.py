@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
+from scipy.sparse import csr_matrix
 
 from edem_cli.bem.backends import columns
 from edem_cli.bem.layout import Bodies, Patches, near_pairs
@@ -60,10 +61,12 @@ def apply_block(matrix: np.ndarray, rows: np.ndarray) -> np.ndarray:
     return rows_times_matrix_transposed(np.ascontiguousarray(rows), matrix)
 
 
-def shape_block(mesh) -> np.ndarray:
+def shape_block(mesh) -> tuple[np.ndarray, csr_matrix]:
     """Nself (P, P) of a coarse mesh in its normalised frame: the 3-point rule for every pair,
     the accurate integral for pairs closer than NEAR_FACTOR patch sizes, the curvature
-    self-term H sqrt(a/pi)/4 on the diagonal (dimensionless: a field per unit density)."""
+    self-term H sqrt(a/pi)/4 on the diagonal (dimensionless: a field per unit density); and,
+    sparse, what it holds beyond the 3-point sums: those near pairs' differences and the
+    diagonal (for backends that take the 3-point sums of every body, bem/octree.py)."""
     corners = np.ascontiguousarray(mesh.vertices[mesh.triangles])
     inv2 = 1.0 / mesh.semi_axes**2
     sources = gauss_points(corners, inv2).reshape(-1, 3)
@@ -82,14 +85,25 @@ def shape_block(mesh) -> np.ndarray:
         np.ascontiguousarray(np.broadcast_to(inv2, (pairs.shape[0], 3))),
         exact,
     )
-    block[i, j] = np.einsum("kd,kd->k", mesh.normal[i], exact[:, :3]) * area[j] / exact[:, 4]
-    block[np.diag_indices_from(block)] = mesh.mean_curvature * np.sqrt(area / np.pi) / 4.0
-    return block
+    accurate = np.einsum("kd,kd->k", mesh.normal[i], exact[:, :3]) * area[j] / exact[:, 4]
+    self_term = mesh.mean_curvature * np.sqrt(area / np.pi) / 4.0
+    diagonal = np.arange(block.shape[0])
+    beyond = csr_matrix(
+        (
+            np.concatenate((accurate - block[i, j], self_term)),
+            (np.concatenate((i, diagonal)), np.concatenate((j, diagonal))),
+        ),
+        shape=block.shape,
+    )
+    block[i, j] = accurate
+    block[diagonal, diagonal] = self_term
+    return block, beyond
 
 
 class ShapeBlocks:
-    """Per (shape, kt) group, fixed for the run: the coarse own block Nself (shape_block) and
-    the LU factors of kbar I + dkappa Nself; plus the coarse indices of the group's bodies."""
+    """Per (shape, kt) group, fixed for the run: the coarse own block Nself (shape_block), the
+    LU factors of kbar I + dkappa Nself and the block's part beyond the 3-point sums; plus the
+    coarse indices of the group's bodies."""
 
     def __init__(self, bodies: Bodies):
         self.groups = []
@@ -97,10 +111,10 @@ class ShapeBlocks:
         key = np.column_stack((bodies.shape.astype(float), bodies.kt))
         for shape, kt in np.unique(key, axis=0):
             members = np.flatnonzero((bodies.shape == shape) & (bodies.kt == kt))
-            block = shape_block(bodies.meshes[int(shape)])
+            block, beyond = shape_block(bodies.meshes[int(shape)])
             system = (1.0 - kt) * block
             system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-            self.groups.append((members, block, lu_factor(system, overwrite_a=True)))
+            self.groups.append((members, block, lu_factor(system, overwrite_a=True), beyond))
 
     def plan(self, patches: Patches, corrections: OperatorCorrections, clusters=None, check=never):
         return SolvePlan(self, patches, corrections, clusters, check)
@@ -128,7 +142,7 @@ class SolvePlan:
         start = patches.body_start
         plain = ~patches.refined
         self.groups = []
-        for members, block, factors in blocks.groups:
+        for members, block, factors, beyond in blocks.groups:
             size = block.shape[0]
             self.groups.append(
                 (
@@ -138,6 +152,7 @@ class SolvePlan:
                     size,
                     block,
                     factors,
+                    beyond,
                 )
             )
         self.refined_rows = np.flatnonzero(patches.refined[patches.body])
@@ -163,7 +178,7 @@ class SolvePlan:
         """(M,) normal field at each patch of its own body's charges, self-term included."""
         p = self.patches
         out = np.empty(p.count)
-        for rows, _, plain, size, block, _ in self.groups:
+        for rows, _, plain, size, block, _, _ in self.groups:
             rows = rows[plain]
             out[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
         if self.refined_rows.size and self.clusters is not None:
@@ -212,19 +227,10 @@ class SolvePlan:
         on coarse bodies their block less the 3-point sums over their own other patches."""
         p = self.patches
         out = p.self_term * sigma
-        plain_rows = np.flatnonzero(~p.refined[p.body])
-        if plain_rows.size:
-            blocks = np.empty(p.count)
-            for rows, _, plain, size, block, _ in self.groups:
-                rows = rows[plain]
-                blocks[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
-            point_sums = np.empty(plain_rows.size)
-            normal_field(
-                *columns(p.position), *columns(p.normal), p.body, *columns(p.source),
-                self.source_charge(sigma), p.source_start, True, np.arange(p.count),
-                plain_rows, point_sums,
-            )  # fmt: skip
-            out[plain_rows] = blocks[plain_rows] - point_sums
+        for rows, _, plain, size, _, _, beyond in self.groups:
+            rows = rows[plain]
+            if rows.size:  # the 3-point sums are scale- and rotation-free, as the block
+                out[rows] = (beyond @ sigma[rows].reshape(-1, size).T).T.ravel()
         return out
 
     def restrict(self, values: np.ndarray) -> np.ndarray:
@@ -239,7 +245,7 @@ class SolvePlan:
         """(C,) (Nself - diag Nself) coarse on every body: the own-body coupling of the coarse
         patches without the self-terms."""
         out = np.empty_like(coarse)
-        for _, index, _, size, block, _ in self.groups:
+        for _, index, _, size, block, _, _ in self.groups:
             rows = coarse[index].reshape(-1, size)
             out[index] = (apply_block(block, rows) - rows * np.diagonal(block)).ravel()
         return out
@@ -249,7 +255,7 @@ class SolvePlan:
         p = self.patches
         coarse = self.restrict(residual)
         solved = np.zeros_like(coarse)
-        for _, index, _, size, _, factors in self.groups:
+        for _, index, _, size, _, factors, _ in self.groups:
             solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
         block_jacobi = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
         return self.smoother.smooth(residual, block_jacobi)

@@ -54,12 +54,14 @@ class TermTables(NamedTuple):
     up_parent: np.ndarray
     up_axis: np.ndarray
     """(NT,) term t > 0 is up_parent[t] + e_(up_axis[t]): monomials grow one factor a term."""
-    degree: np.ndarray
     minus_one: np.ndarray
-    minus_two: np.ndarray
-    """(NT, 3) the terms k - e_i and k - 2 e_i (-1 if none): the recurrence and the gradient."""
-    factorial: np.ndarray
+    """(NT, 3) the terms k - e_i (-1 if none): the gradient."""
     inverse_factorial: np.ndarray
+    recurrence_index: np.ndarray
+    """(NT, 6) the terms k - e_i (i = 0..2), then k - 2 e_i; NT (a zero slot) if none."""
+    recurrence_weight: np.ndarray
+    """(NT, 6) (2|k| - 1) k_i / |k| for the first three, (|k| - 1) k_i (k_i - 1) / |k| for the
+    others (derivative_coefficients)."""
     m2l_sum: np.ndarray
     """(NT, NT) the term k + n for each n and the k with |k| <= P - |n| (the first
     m2l_count[n] terms)."""
@@ -104,7 +106,6 @@ def term_tables(order: int) -> TermTables:
         if t:
             axis = next(a for a in range(3) if k[a] > 0)
             up_parent[t], up_axis[t] = minus_one[t, axis], axis
-    degree = np.array([sum(k) for k in terms], dtype=np.int64)
     m2l_sum = np.full((count, count), -1, dtype=np.int64)
     m2l_count = np.zeros(count, dtype=np.int64)
     for n, m in enumerate(terms):
@@ -121,9 +122,18 @@ def term_tables(order: int) -> TermTables:
     ]  # fmt: skip
     columns = list(zip(*shifts, strict=True))
     factorials = np.array([float(fact(k)) for k in terms])
+    recurrence_index = np.where(
+        np.hstack((minus_one, minus_two)) >= 0, np.hstack((minus_one, minus_two)), count
+    )
+    recurrence_weight = np.zeros((count, 6))
+    for t, k in enumerate(terms):
+        g = max(sum(k), 1)
+        for axis in range(3):
+            recurrence_weight[t, axis] = (2 * g - 1) * k[axis] / g
+            recurrence_weight[t, 3 + axis] = (g - 1) * k[axis] * (k[axis] - 1) / g
     return TermTables(
-        np.array(terms, dtype=np.int64), up_parent, up_axis, degree, minus_one, minus_two,
-        factorials, 1.0 / factorials, m2l_sum, m2l_count,
+        np.array(terms, dtype=np.int64), up_parent, up_axis, minus_one, 1.0 / factorials,
+        recurrence_index, recurrence_weight, m2l_sum, m2l_count,
         np.array(columns[0], dtype=np.int64), np.array(columns[1], dtype=np.int64),
         np.array(columns[2], dtype=np.int64), np.array(columns[3]),
     )  # fmt: skip
@@ -139,34 +149,25 @@ def monomials(dx, dy, dz, up_parent, up_axis, out):
 
 
 @njit(cache=True, fastmath=True, inline="always")
-def taylor_coefficients(rx, ry, rz, degree, minus_one, minus_two, out):
-    """out[t] = A_terms[t](R) of G = 1/|R| (module docstring's recurrence)."""
-    r2 = rx * rx + ry * ry + rz * rz
-    out[0] = 1.0 / np.sqrt(r2)
-    inv_r2 = 1.0 / r2
-    for t in range(1, out.size):
-        g = degree[t]
-        first = 0.0
-        second = 0.0
-        i = minus_one[t, 0]
-        if i >= 0:
-            first += rx * out[i]
-        i = minus_one[t, 1]
-        if i >= 0:
-            first += ry * out[i]
-        i = minus_one[t, 2]
-        if i >= 0:
-            first += rz * out[i]
-        i = minus_two[t, 0]
-        if i >= 0:
-            second += out[i]
-        i = minus_two[t, 1]
-        if i >= 0:
-            second += out[i]
-        i = minus_two[t, 2]
-        if i >= 0:
-            second += out[i]
-        out[t] = ((2 * g - 1) * first - (g - 1) * second) * inv_r2 / g
+def derivative_coefficients(rx, ry, rz, recurrence_index, recurrence_weight, out):
+    """out[t] = k! A_k(R), k = terms[t] (the derivatives d^k/dy^k G(R - y) at y = 0), for
+    t < NT; out[NT] = 0 (the slot of missing neighbours). The recurrence of the module
+    docstring times k!:
+
+        |R|^2 A~_k = sum_i (2|k| - 1) k_i / |k| R_i A~_(k - e_i)
+                     - sum_i (|k| - 1) k_i (k_i - 1) / |k| A~_(k - 2 e_i),
+
+    without branches."""
+    count = recurrence_index.shape[0]
+    inv_r2 = 1.0 / (rx * rx + ry * ry + rz * rz)
+    out[0] = np.sqrt(inv_r2)
+    out[count] = 0.0
+    for t in range(1, count):
+        i, w = recurrence_index[t], recurrence_weight[t]
+        out[t] = inv_r2 * (
+            w[0] * rx * out[i[0]] + w[1] * ry * out[i[1]] + w[2] * rz * out[i[2]]
+            - w[3] * out[i[3]] - w[4] * out[i[4]] - w[5] * out[i[5]]
+        )  # fmt: skip
 
 
 @njit(cache=True)
@@ -396,23 +397,22 @@ def direct_sum(tx, ty, tz, sx, sy, sz, charge, lo, hi):
 
 
 @njit(cache=True, parallel=True)
-def far_and_near(far_start, near_start, far, near, centre, degree, minus_one, minus_two,
-                 factorial, m2l_sum, m2l_count, multipole, local, source_range, target_range,
+def far_and_near(far_start, near_start, far, near, centre, recurrence_index,
+                 recurrence_weight, m2l_sum, m2l_count, multipole, local, source_range,
+                 target_range,
                  sx, sy, sz, targets, charge, field, potential):  # fmt: skip
     """Each root's far pairs into local (scaled: local_n = sum_k M_k A~_(k+n)(c_t - c_s),
     A~_m = m! A_m) and its near pairs into field and potential (kernel units times 4 pi,
     added). Sources as columns sx, sy, sz so that the direct loop vectorises."""
     terms = multipole.shape[1]
     for r in prange(far_start.size - 1):
-        derivative = np.empty(terms)
+        derivative = np.empty(terms + 1)
         for e in range(far_start[r], far_start[r + 1]):
             t, s = far[e, 0], far[e, 1]
-            taylor_coefficients(
+            derivative_coefficients(
                 centre[t, 0] - centre[s, 0], centre[t, 1] - centre[s, 1],
-                centre[t, 2] - centre[s, 2], degree, minus_one, minus_two, derivative,
+                centre[t, 2] - centre[s, 2], recurrence_index, recurrence_weight, derivative,
             )  # fmt: skip
-            for k in range(terms):
-                derivative[k] *= factorial[k]
             for n in range(terms):
                 acc = 0.0
                 for k in range(m2l_count[n]):

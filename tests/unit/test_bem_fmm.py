@@ -16,17 +16,20 @@ from edem_cli.kernels import fmm as kernels
 from edem_cli.kernels.quaternion import from_euler, rotation_matrices
 
 
-def test_taylor_coefficients_sum_to_the_inverse_distance():
-    """sum_k A_k(R) y^k -> 1/|R - y|, the error falling as (|y|/|R|)^(P+1)."""
+def test_derivatives_sum_to_the_inverse_distance():
+    """sum_k A~_k(R) y^k / k! -> 1/|R - y| (Taylor), the error falling as (|y|/|R|)^(P+1)."""
     R, y = np.array([0.7, -0.4, 1.1]), np.array([0.05, 0.08, -0.03])
     exact = 1.0 / np.linalg.norm(R - y)
     errors = []
     for order in (2, 4, 6):
-        terms, up_parent, up_axis, degree, minus_one, minus_two = kernels.term_tables(order)[:6]
-        coefficient, power = np.empty(terms.shape[0]), np.empty(terms.shape[0])
-        kernels.taylor_coefficients(*R, degree, minus_one, minus_two, coefficient)
-        kernels.monomials(*y, up_parent, up_axis, power)
-        errors.append(abs((coefficient * power).sum() - exact))
+        tables = kernels.term_tables(order)
+        count = tables.terms.shape[0]
+        derivative, power = np.empty(count + 1), np.empty(count)
+        kernels.derivative_coefficients(
+            *R, tables.recurrence_index, tables.recurrence_weight, derivative
+        )
+        kernels.monomials(*y, tables.up_parent, tables.up_axis, power)
+        errors.append(abs((derivative[:count] * power * tables.inverse_factorial).sum() - exact))
     ratio = np.linalg.norm(y) / np.linalg.norm(R)
     assert errors[0] < 3 * ratio**3 * exact
     assert errors[2] < 3 * ratio**7 * exact
