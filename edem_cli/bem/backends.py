@@ -101,8 +101,9 @@ class DirectBackend:
     are exact."""
 
     sums_own_bodies = False
-    """Whether the operator's sums come from all_normal_field (every body's patches at once,
-    bem/octree.py) instead of normal_field plus each body's own part."""
+    """Whether the operator's and the force pass's sums take every body at once, own bodies
+    included (operator_tree, all_normal_field, all_field_potential: bem/octree.py) instead of
+    normal_field and field_potential_others plus each body's own part."""
 
     def prepare(self, centre: np.ndarray, radius: np.ndarray, clusters=None) -> None:
         """Bodies' centres and bounding radii, and the patch clusters, before a solve (used by

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -182,13 +183,14 @@ class InducedCharge:
         guess = patches.free_density + self._warm_bound(patches)
         plan = self.blocks.plan(patches, corrections, clusters, self.check)
         sigma, report = gmres(
-            lambda s: plan.apply(self.backend, s),
+            partial(plan.apply, self.backend),
             plan.precondition,
             rhs,
             guess,
             self.tolerance,
             check=self.check,
         )
+        del plan  # its sums' tree (octree backend) goes before the force pass builds its own
         self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
         self.neutral_bound_density = self._coarse(patches, sigma - patches.free_density)

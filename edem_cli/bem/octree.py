@@ -5,9 +5,9 @@ A product of the boundary-element operator needs, at each patch, the normal fiel
 3-point sources of all other patches, of its own body and of the others alike
 (bem/solve.py, SolvePlan.apply); the octree takes them in one pass whose cost grows linearly
 with the patch count however the patches crowd near contacts. The tree is built once per patch
-set and kept for the products of its solve. The force pass sums at the 3-point sources
-themselves, all charges but those of the source's own patch (bem/forces.py). Point charges
-and external fields are summed directly (field_at).
+set and kept by the solve plan for the products of its solve. The force pass sums at the
+3-point sources themselves, all charges but those of the source's own patch (bem/forces.py).
+Point charges and external fields are summed directly (field_at).
 """
 
 from __future__ import annotations
@@ -27,21 +27,17 @@ class OctreeBackend(DirectBackend):
     def __init__(self, tolerance: float = 1e-4):
         super().__init__()
         self.order = order_for(tolerance)
-        """Expansion order of the operator's sums (bem/fmm.py)."""
-        self._patches = None
-        self._tree = None
+        """Expansion order of the sums (bem/fmm.py)."""
 
-    def all_normal_field(self, patches: Patches, charge: np.ndarray) -> np.ndarray:
+    def operator_tree(self, patches: Patches) -> FmmTree:
+        """The tree of a patch set for its operator products (the solve plan keeps it)."""
+        own = np.arange(3 * patches.count, dtype=np.int64).reshape(-1, 3)
+        return FmmTree(patches.source, patches.position, own, order=self.order, check=self.check)
+
+    def all_normal_field(self, tree: FmmTree, normal: np.ndarray, charge: np.ndarray):
         """(M,) n_i . field at each patch of every source (S,) but its own patch's three."""
-        if self._patches is not patches:
-            self._tree = None  # the old tree's memory goes before the new one is built
-            own = np.arange(3 * patches.count, dtype=np.int64).reshape(-1, 3)
-            self._tree = FmmTree(
-                patches.source, patches.position, own, order=self.order, check=self.check
-            )
-            self._patches = patches
-        field, _ = self._tree.sums(charge)
-        return np.einsum("ij,ij->i", patches.normal, field)
+        field, _ = tree.sums(charge)
+        return np.einsum("ij,ij->i", normal, field)
 
     def all_field_potential(self, points: np.ndarray, charge: np.ndarray, own: np.ndarray):
         """Field (S, 3) and potential (S,) at each of the points (S, 3) of the charges at all

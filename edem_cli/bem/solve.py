@@ -166,6 +166,9 @@ class SolvePlan:
         self.diagonal = patches.kbar + patches.dkappa * patches.self_term
         weight = np.bincount(patches.parent, weights=patches.area, minlength=self.coarse_count)
         self.coarse_weight = np.where(weight > 0, weight, 1.0)
+        self.sum_tree = None
+        """The backend's tree of these patches, when it sums all bodies at once (built at the
+        first product)."""
         self.smoother = NearSmoother(
             patches, corrections, self.diagonal, self.restrict, self.coarse_off_diagonal, check
         )
@@ -211,7 +214,9 @@ class SolvePlan:
         """A sigma (see the module docstring)."""
         p = self.patches
         if backend.sums_own_bodies:
-            field = backend.all_normal_field(p, self.source_charge(sigma))
+            if self.sum_tree is None:
+                self.sum_tree = backend.operator_tree(p)
+            field = backend.all_normal_field(self.sum_tree, p.normal, self.source_charge(sigma))
             field += self.own_part_beyond_point_sums(sigma)
         else:
             field = backend.normal_field(
