@@ -116,18 +116,16 @@ def electrostatic_forces(
         )  # fmt: skip
         own_part[charged] = sign * own_charged
     elif free.any():  # only a charged body's free charge sees its own bound charge
-        own_part = (
-            sign
-            * own_body_field_potential(
-                patches.source,
-                gauss_body,
-                np.repeat(np.arange(m), 3),
-                patches.source,
-                own_charge,
-                patches.source_start,
-                check,
-            )[1]
+        _, own_potential = own_body_field_potential(
+            patches.source,
+            gauss_body,
+            np.repeat(np.arange(m), 3),
+            patches.source,
+            own_charge,
+            patches.source_start,
+            check,
         )
+        own_part = sign * own_potential
     own_disk = np.repeat((sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0, 3)
     energy = (
         0.5 * free @ (potential[: 3 * m] + (own_part + own_disk) / eps)

@@ -17,10 +17,14 @@ Own-body part: a body whose patches are its coarse mesh uses its (shape, kt) gro
 Nself (P, P), built once in the normalised particle frame (it is scale-invariant) with the
 accurate integrals for its near pairs; a refined body is summed over its own patches,
 two-level when the backend is clustered (bem/clusters.py), else directly, with its near
-corrections. Preconditioner: block Jacobi with each group's LU factors of kbar I + dkappa
-Nself: refined patches are restricted to their parent (area-weighted mean), the block system
-solved, the result prolonged to the children, and the children's deviation from their parent
-scaled by the inverse diagonal; then the close pairs across bodies, solved sparse
+corrections. A backend that sums all bodies at once (bem/octree.py) gives the 3-point sums of
+the own body too; a coarse body then adds its block's part beyond them (shape_block), a refined
+one its self-terms and near corrections.
+
+Preconditioner: block Jacobi with each group's LU factors of kbar I + dkappa Nself: refined
+patches are restricted to their parent (area-weighted mean), the block system solved, the
+result prolonged to the children, and the children's deviation from their parent scaled by
+the inverse diagonal; then the close pairs across bodies, solved sparse
 (bem/near_smoother.py).
 """
 
