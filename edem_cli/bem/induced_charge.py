@@ -190,7 +190,8 @@ class InducedCharge:
             self.tolerance,
             check=self.check,
         )
-        del plan  # its sums' tree (octree backend) goes before the force pass builds its own
+        plan.release()  # its sums' tree and sparse factors go before the force pass
+        del plan
         self._store_warm_start(patches, sigma)  # the GMRES solution itself: a warm start
         sigma = self._neutral_bound_charge(patches, sigma)
         self.neutral_bound_density = self._coarse(patches, sigma - patches.free_density)

@@ -177,6 +177,12 @@ class SolvePlan:
             patches, corrections, self.diagonal, self.restrict, self.coarse_off_diagonal, check
         )
 
+    def release(self) -> None:
+        """Drop the sums' tree and the smoother's factors once the solve is done: the smoother
+        refers back to the plan, so without this they wait for the cycle collector."""
+        self.sum_tree = None
+        self.smoother = None
+
     def source_charge(self, sigma: np.ndarray) -> np.ndarray:
         """(3 M,) the charge of each 3-point source for densities sigma (M,)."""
         return np.repeat(sigma * self.patches.area / 3.0, 3)
