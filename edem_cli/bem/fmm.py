@@ -16,6 +16,7 @@ import numpy as np
 from numba import njit, prange
 
 from edem_cli.kernels import fmm as kernels
+from edem_cli.kernels import fmm_tree
 from edem_cli.stop import never
 
 ORDER = 6
@@ -52,16 +53,16 @@ def _tables(order: int):
 
 @njit(cache=True, parallel=True)
 def morton_keys(points, origin, side):
-    """(N,) the Morton key of each point in the cube origin + [0, side)^3 (kernels/fmm.py's
-    KEY_BITS per axis, x the highest bit of each triple)."""
-    cells = 1 << kernels.KEY_BITS
+    """(N,) the Morton key of each point in the cube origin + [0, side)^3 (fmm_tree.KEY_BITS
+    per axis, x the highest bit of each triple)."""
+    cells = 1 << fmm_tree.KEY_BITS
     key = np.empty(points.shape[0], dtype=np.int64)
     for i in prange(points.shape[0]):
         out = np.int64(0)
         for axis in range(3):
             cell = np.int64((points[i, axis] - origin[axis]) / side * cells)
             cell = min(max(cell, 0), cells - 1)
-            for b in range(kernels.KEY_BITS):
+            for b in range(fmm_tree.KEY_BITS):
                 out |= ((cell >> b) & 1) << (3 * b + 2 - axis)
         key[i] = out
     return key
@@ -94,7 +95,7 @@ class FmmTree:
         source_key, target_key = source_key[self.source_order], target_key[self.target_order]
         capacity = 16 * (sources.shape[0] + targets.shape[0]) // leaf_size + 64
         while True:
-            built = kernels.build_nodes(source_key, target_key, leaf_size, capacity)
+            built = fmm_tree.build_nodes(source_key, target_key, leaf_size, capacity)
             if built[-1] > 0:
                 break
             capacity *= 2
@@ -102,7 +103,7 @@ class FmmTree:
         level, _, self.source_range, self.target_range, self.first_child, self.child_count, \
             self.parent = (a[:count].copy() for a in built[:-1])  # fmt: skip
         check()
-        self.centre, source_radius, target_radius = kernels.node_geometry(
+        self.centre, source_radius, target_radius = fmm_tree.node_geometry(
             self.source_range, self.target_range, self.sources, self.targets
         )
         targets_of = self.target_range[:, 1] - self.target_range[:, 0]
@@ -115,13 +116,13 @@ class FmmTree:
             self.centre, source_radius, target_radius, self.source_range, self.target_range,
             self.first_child, self.child_count, theta, DIRECT_LIMIT,
         )  # fmt: skip
-        far_count, near_count = kernels.count_pairs(self.roots, *walk)
+        far_count, near_count = fmm_tree.count_pairs(self.roots, *walk)
         self.far_start = np.concatenate(([0], np.cumsum(far_count)))
         self.near_start = np.concatenate(([0], np.cumsum(near_count)))
         self.far = np.empty((self.far_start[-1], 2), dtype=np.int64)
         self.near = np.empty((self.near_start[-1], 2), dtype=np.int64)
         check()
-        kernels.fill_pairs(self.roots, self.far_start, self.near_start, *walk, self.far, self.near)
+        fmm_tree.fill_pairs(self.roots, self.far_start, self.near_start, *walk, self.far, self.near)
         self.levels = [np.flatnonzero(level == k) for k in range(int(level.max()) + 1)]
         self.source_leaves = np.flatnonzero(
             leaf & (self.source_range[:, 1] > self.source_range[:, 0])
