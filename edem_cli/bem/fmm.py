@@ -78,11 +78,9 @@ class FmmTree:
         leaf_size = LEAF_SIZE if leaf_size is None else leaf_size
         self.check = check
         self.tables = _tables(order)
-        terms = self.tables.terms.shape[0]
         everything = np.concatenate((sources, targets))
         origin = everything.min(axis=0)
         side = float((everything.max(axis=0) - origin).max()) * (1.0 + 1e-9) + 1e-300
-        origin = origin.copy()
         source_key = morton_keys(sources, origin, side)
         target_key = morton_keys(targets, origin, side)
         self.source_order = np.argsort(source_key, kind="stable")
@@ -128,7 +126,6 @@ class FmmTree:
             leaf & (self.source_range[:, 1] > self.source_range[:, 0])
         )
         self.target_leaves = np.flatnonzero(leaf & (targets_of > 0))
-        self.terms = terms
 
     def sums(self, charge: np.ndarray):
         """Field (T, 3) and potential (T,) at the targets (their given order), kernel units."""
@@ -136,8 +133,8 @@ class FmmTree:
         shift = (tab.shift_big, tab.shift_small, tab.shift_difference, tab.shift_coefficient)
         count = self.centre.shape[0]
         sorted_charge = np.ascontiguousarray(charge[self.source_order], dtype=np.float64)
-        multipole = np.zeros((count, self.terms))
-        local = np.zeros((count, self.terms))
+        multipole = np.zeros((count, tab.terms.shape[0]))
+        local = np.zeros((count, tab.terms.shape[0]))
         kernels.leaf_multipoles(
             self.source_leaves, self.centre, self.source_range, self.sources, sorted_charge,
             tab.up_parent, tab.up_axis, tab.inverse_factorial, multipole,
