@@ -101,31 +101,32 @@ def electrostatic_forces(
         count,
     )
 
-    # phi' of the energy: the other bodies' sums plus the own bound charge, or the sums
-    # over all bodies (which hold the own body's free and bound charges but the own patch's)
-    # less the own free charge
+    # phi' of the energy: the sums over all bodies (which hold the own body's free and bound
+    # charges but the own patch's) less the own free charge, or the other bodies' sums plus
+    # the own bound charge; only a charged body's free charge needs its own body's part
     own_part = np.zeros(3 * m)
-    own_charge, sign = (free, -1.0) if backend.sums_own_bodies else (bound, 1.0)
-    if free.any() and clusters is not None:  # two-level, each charged body its own list
+    if free.any() and backend.sums_own_bodies:
+        own_part = -backend.own_body_potential(patches.source, 3 * patches.body_start, free)
+    elif free.any() and clusters is not None:  # two-level, each charged body its own list
         charged = np.flatnonzero(free != 0.0)  # only a free charge sees its own bound charge
         field_own, own_charged = np.empty((charged.size, 3)), np.empty(charged.size)
         clusters.field_potential(
-            patches.source[charged], gauss_body[charged], patches.source, own_charge,
+            patches.source[charged], gauss_body[charged], patches.source, bound,
             np.arange(count + 1, dtype=np.int64), np.arange(count, dtype=np.int64),
             field_own, own_charged, check, target_patch=charged // 3,
         )  # fmt: skip
-        own_part[charged] = sign * own_charged
+        own_part[charged] = own_charged
     elif free.any():  # only a charged body's free charge sees its own bound charge
         _, own_potential = own_body_field_potential(
             patches.source,
             gauss_body,
             np.repeat(np.arange(m), 3),
             patches.source,
-            own_charge,
+            bound,
             patches.source_start,
             check,
         )
-        own_part = sign * own_potential
+        own_part = own_potential
     own_disk = np.repeat((sigma - patches.free_density) * np.sqrt(patches.area / np.pi) / 2.0, 3)
     energy = (
         0.5 * free @ (potential[: 3 * m] + (own_part + own_disk) / eps)

@@ -93,7 +93,7 @@ class InducedCharge:
             backend, self.bodies.coarse_count + self.bodies.point.size, tolerance
         )
         self.backend.check = check
-        self.blocks = ShapeBlocks(self.bodies)
+        self.blocks = ShapeBlocks(self.bodies, dense=not self.backend.sums_own_bodies)
         self.layout_memo: dict = {}
         self.own_pairs = OwnPairCache()
         """Own-body near corrections of the last solve (bem/own_pairs.py)."""

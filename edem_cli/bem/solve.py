@@ -34,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
+from scipy.linalg.blas import dtrmm as trmm
 from scipy.sparse import csr_matrix
 
 from edem_cli.bem.backends import columns
@@ -104,21 +105,65 @@ def shape_block(mesh) -> tuple[np.ndarray, csr_matrix]:
     return block, beyond
 
 
-class ShapeBlocks:
-    """Per (shape, kt) group, fixed for the run: the coarse own block Nself (shape_block), the
-    LU factors of kbar I + dkappa Nself and the block's part beyond the 3-point sums; plus the
-    coarse indices of the group's bodies."""
+class FactorProduct:
+    """A x from scipy's LU factors (lu, piv) of a square A, without A: LAPACK's row
+    interchanges give P^T A = A[order] = L U, so A x = (L (U x))[argsort(order)], two
+    triangular products (BLAS trmm) of the packed factors."""
 
-    def __init__(self, bodies: Bodies):
+    def __init__(self, factors):
+        self.lu, pivots = factors
+        order = np.arange(self.lu.shape[0])
+        for k, swap in enumerate(pivots):  # once per run and shape
+            order[k], order[swap] = order[swap], order[k]
+        self.unpermute = np.argsort(order)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        """A x for x (P, n)."""
+        upper = trmm(1.0, self.lu, x, lower=0, diag=0)
+        return trmm(1.0, self.lu, upper, lower=1, diag=1, overwrite_b=True)[self.unpermute]
+
+
+class OwnBlock:
+    """One (shape, kt) group's own-body operator, fixed for the run: the LU factors of
+    kbar I + dkappa Nself (the preconditioner), Nself's part beyond the 3-point sums and its
+    diagonal (shape_block), and Nself itself unless the backend sums every body
+    (`dense = False`): then Nself z is recovered from the factors, (P L U z - kbar z) / dkappa,
+    and a group costs one P x P matrix instead of two (1.3 GB of the 64-body pile's 2.6)."""
+
+    def __init__(self, mesh, kt: float, dense: bool = True):
+        block, self.beyond = shape_block(mesh)
+        self.size = block.shape[0]
+        self.kt = float(kt)
+        self.diagonal = np.diagonal(block).copy()
+        system = (1.0 - kt) * block
+        system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
+        self.factors = lu_factor(system, overwrite_a=True)
+        dense = dense or kt == 1.0  # dkappa = 0: Nself cannot be recovered (nor is it used)
+        self.block = block if dense else None
+        self.system = None if dense else FactorProduct(self.factors)
+
+    def product(self, rows: np.ndarray) -> np.ndarray:
+        """rows (n, P) @ Nself.T: Nself applied to each of n bodies' densities."""
+        if self.block is not None:
+            return apply_block(self.block, rows)
+        return (self.system(rows.T).T - (self.kt + 1.0) / 2.0 * rows) / (1.0 - self.kt)
+
+    def solve(self, rows: np.ndarray) -> np.ndarray:
+        """rows (n, P) -> (kbar I + dkappa Nself)^-1 applied to each row."""
+        return lu_solve(self.factors, rows.T).T
+
+
+class ShapeBlocks:
+    """Per (shape, kt) group, fixed for the run: its OwnBlock, and the coarse indices of the
+    group's bodies; `dense` as OwnBlock's."""
+
+    def __init__(self, bodies: Bodies, dense: bool = True):
         self.groups = []
         self.bodies = bodies
         key = np.column_stack((bodies.shape.astype(float), bodies.kt))
         for shape, kt in np.unique(key, axis=0):
             members = np.flatnonzero((bodies.shape == shape) & (bodies.kt == kt))
-            block, beyond = shape_block(bodies.meshes[int(shape)])
-            system = (1.0 - kt) * block
-            system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-            self.groups.append((members, block, lu_factor(system, overwrite_a=True), beyond))
+            self.groups.append((members, OwnBlock(bodies.meshes[int(shape)], kt, dense)))
 
     def plan(self, patches: Patches, corrections: OperatorCorrections, clusters=None, check=never):
         return SolvePlan(self, patches, corrections, clusters, check)
@@ -146,17 +191,14 @@ class SolvePlan:
         start = patches.body_start
         plain = ~patches.refined
         self.groups = []
-        for members, block, factors, beyond in blocks.groups:
-            size = block.shape[0]
+        for members, own in blocks.groups:
+            size = own.size
             self.groups.append(
                 (
                     (start[members][:, None] + np.arange(size)).ravel(),
                     (blocks.bodies.coarse_start[members][:, None] + np.arange(size)).ravel(),
                     plain[members].repeat(size),
-                    size,
-                    block,
-                    factors,
-                    beyond,
+                    own,
                 )
             )
         self.refined_rows = np.flatnonzero(patches.refined[patches.body])
@@ -191,9 +233,9 @@ class SolvePlan:
         """(M,) normal field at each patch of its own body's charges, self-term included."""
         p = self.patches
         out = np.empty(p.count)
-        for rows, _, plain, size, block, _, _ in self.groups:
+        for rows, _, plain, own in self.groups:
             rows = rows[plain]
-            out[rows] = apply_block(block, sigma[rows].reshape(-1, size)).ravel()
+            out[rows] = own.product(sigma[rows].reshape(-1, own.size)).ravel()
         if self.refined_rows.size and self.clusters is not None:
             rows = self.refined_rows
             part = np.empty(rows.size)
@@ -242,10 +284,10 @@ class SolvePlan:
         on coarse bodies their block less the 3-point sums over their own other patches."""
         p = self.patches
         out = p.self_term * sigma
-        for rows, _, plain, size, _, _, beyond in self.groups:
+        for rows, _, plain, own in self.groups:
             rows = rows[plain]
             if rows.size:  # the 3-point sums are scale- and rotation-free, as the block
-                out[rows] = (beyond @ sigma[rows].reshape(-1, size).T).T.ravel()
+                out[rows] = (own.beyond @ sigma[rows].reshape(-1, own.size).T).T.ravel()
         return out
 
     def restrict(self, values: np.ndarray) -> np.ndarray:
@@ -260,9 +302,9 @@ class SolvePlan:
         """(C,) (Nself - diag Nself) coarse on every body: the own-body coupling of the coarse
         patches without the self-terms."""
         out = np.empty_like(coarse)
-        for _, index, _, size, block, _, _ in self.groups:
-            rows = coarse[index].reshape(-1, size)
-            out[index] = (apply_block(block, rows) - rows * np.diagonal(block)).ravel()
+        for _, index, _, own in self.groups:
+            rows = coarse[index].reshape(-1, own.size)
+            out[index] = (own.product(rows) - rows * own.diagonal).ravel()
         return out
 
     def precondition(self, residual: np.ndarray) -> np.ndarray:
@@ -270,8 +312,8 @@ class SolvePlan:
         p = self.patches
         coarse = self.restrict(residual)
         solved = np.zeros_like(coarse)
-        for _, index, _, size, _, factors, _ in self.groups:
-            solved[index] = lu_solve(factors, coarse[index].reshape(-1, size).T).T.ravel()
+        for _, index, _, own in self.groups:
+            solved[index] = own.solve(coarse[index].reshape(-1, own.size)).ravel()
         block_jacobi = solved[p.parent] + (residual - coarse[p.parent]) / self.diagonal
         return self.smoother.smooth(residual, block_jacobi)
 

@@ -23,7 +23,7 @@ from electrostatics_helpers import (
 )
 
 from edem_cli.bem.backends import DirectBackend, FmmBackend
-from edem_cli.bem.registry import BACKENDS, make_backend
+from edem_cli.bem.registry import BACKENDS
 
 KM = 1.5
 FIELD = np.array([1.0e5, -2.0e5, 5.0e4])
@@ -40,6 +40,11 @@ def multi_body_case():
     perm = rng.uniform(2.0, 6.0, 6)
     perm[5] = KM
     return semi, charge, perm, centres, random_quaternions(6, 3)
+
+
+APPROXIMATE = ("proxy", "octree")
+"""The backends whose sums are expansions at the solve's tolerance (the others: exact, or
+fmm3dpy at 1e-9)."""
 
 
 @pytest.fixture(scope="module")
@@ -165,9 +170,10 @@ def test_backends_agree_with_direct_on_a_multi_body_case(all_backends, backend):
     """Every registered backend (bem/registry.py) gives the direct backend's solution: to
     1e-5 for exact sums, to 1e-4 for two-level ones (bem/clusters.py: the lumped coarse
     patches and the tree nodes' moments have errors of quadrupole and hexadecapole order,
-    measured 1.2e-5 in force and 2.7e-5 in torque here)."""
+    measured 1.2e-5 in force and 2.7e-5 in torque here) and the octree (expansions of order 6
+    at the default tolerance, bem/fmm.py: 4.0e-5 in force here)."""
     direct, other = all_backends["direct"], all_backends[backend]
-    bound = 1e-4 if make_backend(backend, 1, 1e-6).clustered else 1e-5
+    bound = 1e-4 if backend in APPROXIMATE else 1e-5
     assert direct.report.converged and other.report.converged
     assert direct.patches.count == other.patches.count
     errors = {

@@ -3,12 +3,14 @@ preconditioned GMRES against a dense solve."""
 
 import numpy as np
 import pytest
+from scipy.linalg import lu_factor
 
 from edem_cli.bem.backends import DirectBackend, FmmBackend
 from edem_cli.bem.induced_charge import InducedCharge
 from edem_cli.bem.layout import build_patches
 from edem_cli.bem.proxy import ProxyBackend
-from edem_cli.bem.registry import BACKENDS, make_backend
+from edem_cli.bem.registry import BACKENDS
+from edem_cli.bem.solve import FactorProduct, OwnBlock, shape_block
 from edem_cli.kernels.quaternion import from_euler
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
@@ -118,8 +120,9 @@ def test_solutions_agree_across_backends(backend):
     a, b = results["direct"], results[backend]
     assert a.report.converged and b.report.converged
     # the tree nodes of the clustered sums truncate after the octupole (bem/cluster_tree.py):
-    # measured here 1.2e-6 in force, 2.8e-6 in torque, 2.9e-8 in energy
-    bound = 1e-5 if make_backend(backend, 1, 1e-6).clustered else 1e-6
+    # measured here 1.2e-6 in force, 2.8e-6 in torque, 2.9e-8 in energy; the octree's
+    # expansions take order 11 at this tolerance (bem/fmm.py)
+    bound = 1e-5 if backend == "proxy" else 1e-6
     assert np.abs(a.force - b.force).max() <= bound * np.abs(a.force).max()
     assert np.abs(a.torque - b.torque).max() <= bound * np.abs(a.torque).max()
     assert abs(a.energy - b.energy) <= bound * abs(a.energy)
@@ -150,3 +153,30 @@ def test_gmres_matches_dense_solve():
     assert np.abs(solution.sigma - sigma).max() <= 1e-9 * np.abs(sigma).max()
     again = solver.solve(position, quaternion)  # warm start: converged from the first guess
     assert again.report.iterations <= 1
+
+
+def test_an_own_block_from_its_factors_equals_the_dense_block():
+    """OwnBlock without its dense Nself (the octree backend's) recovers Nself z from the LU
+    factors of kbar I + dkappa Nself: equal to shape_block's matrix times z."""
+    solver = InducedCharge(
+        np.array([[9e-4, 3e-4, 3e-4]]), np.array([1e-12]), np.array([5.0]), 1.0, np.zeros(3),
+        patches_per_unit_sphere=300, backend="direct",
+    )  # fmt: skip
+    mesh = solver.bodies.meshes[0]
+    block, _ = shape_block(mesh)
+    rows = np.random.default_rng(3).standard_normal((5, block.shape[0]))
+    for count in (1, 5):  # one body and several
+        recovered = OwnBlock(mesh, 5.0, dense=False).product(rows[:count])
+        exact = rows[:count] @ block.T
+        assert np.abs(recovered - exact).max() <= 1e-12 * np.abs(exact).max()
+
+
+def test_a_product_from_lu_factors_equals_the_matrix_product():
+    """FactorProduct on a matrix whose factorisation swaps rows (a zero leading diagonal)."""
+    rng = np.random.default_rng(4)
+    matrix = rng.standard_normal((40, 40))
+    matrix[0, 0] = 0.0
+    factors = lu_factor(matrix)
+    assert (factors[1] != np.arange(40)).any()
+    x = rng.standard_normal((40, 3))
+    assert np.abs(FactorProduct(factors)(x) - matrix @ x).max() <= 1e-12 * np.abs(matrix @ x).max()

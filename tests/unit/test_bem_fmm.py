@@ -2,6 +2,8 @@
 1/|R - y| and against direct sums (numpy), and the octree backend's operator against the
 direct backend's."""
 
+import itertools
+
 import numba
 import numpy as np
 import pytest
@@ -115,6 +117,26 @@ def test_octree_operator_matches_direct_with_refined_and_coarse_bodies():
     octree = OctreeBackend()
     fast = plan.apply(octree, sigma)
     assert np.abs(fast - exact).max() <= 1e-4 * np.abs(exact).max()
+
+
+def test_own_body_potential_matches_direct_sums_within_each_body():
+    """OctreeBackend.own_body_potential: at each point the potential of its own body's charges
+    but its own patch's three (numpy, body by body); an uncharged body gets zeros."""
+    rng = np.random.default_rng(5)
+    bodies = [_surface_cloud(count=n)[1] for n in (700, 400, 300)]
+    points = np.concatenate([b + np.array([3.0 * k, 0.0, 0.0]) for k, b in enumerate(bodies)])
+    start = np.cumsum([0] + [b.shape[0] for b in bodies])
+    charge = rng.standard_normal(points.shape[0])
+    charge[start[2] :] = 0.0
+    potential = OctreeBackend(1e-8).own_body_potential(points, start, charge)
+    for lo, hi in itertools.pairwise(start):
+        d = np.linalg.norm(points[lo:hi, None, :] - points[None, lo:hi, :], axis=2)
+        patch = np.arange(hi - lo) // 3
+        weight = np.where(patch[:, None] != patch[None, :], charge[None, lo:hi], 0.0)
+        exact = (weight / np.where(d > 0, d, 1.0)).sum(axis=1) / (4 * np.pi)
+        # order 10 at this tolerance: measured 4.2e-7 of the largest (charges of both signs)
+        assert np.abs(potential[lo:hi] - exact).max() <= 2e-6 * max(np.abs(exact).max(), 1e-300)
+    assert not potential[start[2] :].any()
 
 
 def test_same_bits_for_any_thread_count(monkeypatch):
