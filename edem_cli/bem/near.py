@@ -111,8 +111,9 @@ def _differences(
 
 @dataclass(frozen=True)
 class OperatorCorrections:
-    """target (K,), source (K,) patch indices; normal (K,) the correction of n_i . E at the
-    target's collocation point per unit density of the source (dimensionless)."""
+    """target (K,), source (K,) patch indices (32-bit below 2^31 patches); normal (K,) the
+    correction of n_i . E at the target's collocation point per unit density of the source
+    (dimensionless)."""
 
     target: np.ndarray
     source: np.ndarray
@@ -147,7 +148,10 @@ def operator_corrections(
     normal[~across] = own_pairs.normal_corrections(
         patches, frames.inverse_square_semi, pairs[~across], check
     )
-    return OperatorCorrections(pairs[:, 0], pairs[:, 1], normal)
+    # 32-bit indices: the corrections are held through GMRES (50 million pairs on the 64-body
+    # pile), and no index product is formed from them
+    index = np.int32 if patches.count < 2**31 else np.int64
+    return OperatorCorrections(pairs[:, 0].astype(index), pairs[:, 1].astype(index), normal)
 
 
 @dataclass(frozen=True)

@@ -93,24 +93,29 @@ class OwnPairCache:
         holds this solve's."""
         keys = patch_keys(patches)
         hashes = key_hashes(keys)
-        old = self._old_patch(keys, hashes)
-        values = np.empty(pairs.shape[0])
-        found = np.zeros(pairs.shape[0], dtype=bool)
-        old_t, old_j = old[pairs[:, 0]], old[pairs[:, 1]]
-        both = (old_t >= 0) & (old_j >= 0)
-        if self.codes.size and both.any():
-            code = old_t[both] * self.keys.shape[0] + old_j[both]
-            where = np.minimum(np.searchsorted(self.codes, code), self.codes.size - 1)
-            hit = self.codes[where] == code
-            rows = np.flatnonzero(both)[hit]
-            values[rows] = self.values[where[hit]]
-            found[rows] = True
-        missing = ~found
-        self.reused = int(found.sum())
-        values[missing] = frame_normal_corrections(
-            patches, inverse_square_semi, pairs[missing], check
-        )
-        code = pairs[:, 0] * patches.count + pairs[:, 1]
+        self.reused = 0
+        if self.codes.size:
+            values = np.empty(pairs.shape[0])
+            found = np.zeros(pairs.shape[0], dtype=bool)
+            old = self._old_patch(keys, hashes)
+            old_t, old_j = old[pairs[:, 0]], old[pairs[:, 1]]
+            both = (old_t >= 0) & (old_j >= 0)
+            if both.any():
+                code = old_t[both] * self.keys.shape[0] + old_j[both]
+                where = np.minimum(np.searchsorted(self.codes, code), self.codes.size - 1)
+                hit = self.codes[where] == code
+                rows = np.flatnonzero(both)[hit]
+                values[rows] = self.values[where[hit]]
+                found[rows] = True
+            del old_t, old_j, both
+            missing = ~found
+            self.reused = int(found.sum())
+            values[missing] = frame_normal_corrections(
+                patches, inverse_square_semi, pairs[missing], check
+            )
+        else:  # a first solve: everything is new (and tens of millions of pairs not copied)
+            values = frame_normal_corrections(patches, inverse_square_semi, pairs, check)
+        code = pairs[:, 0].astype(np.int64) * patches.count + pairs[:, 1]
         order = np.argsort(code, kind="stable")
         self.keys, self.codes, self.values = keys, code[order], values[order]
         self.hash_order = np.argsort(hashes, kind="stable")
