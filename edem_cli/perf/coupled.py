@@ -11,10 +11,11 @@ For each body count N:
      and gravity, dt = "auto" and every [electrostatics] setting at its default: "rest" (as
      settled) and "agitated" (every body given a random velocity of 0.05 m/s);
   3. for each: the time of the first solve, steps per second of the whole run (set-up and
-     first solve included), solves and GMRES iterations (from the run log), and the error
-     of the held electric force at `frames` frames against a reference re-solved at the
-     frame's positions with a finer mesh (REFERENCE_PATCHES per unit sphere) and tolerance
-     1e-8, relative to the largest electric force of the frame.
+     first solve included), solves and GMRES iterations (from the run log), the process's
+     peak memory so far, and (after both runs, whose peak memory it would set) the error of
+     the held electric force at `frames` frames against a reference re-solved at the frame's
+     positions with a finer mesh (REFERENCE_PATCHES per unit sphere) and tolerance 1e-8,
+     relative to the largest electric force of the frame.
 Runs go to a temporary folder (or --keep DIR). The machine is shared: compare figures of one
 invocation.
 """
@@ -23,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import re
+import resource
 import tempfile
 import time
 from pathlib import Path
@@ -164,6 +166,11 @@ def force_errors(folder: Path) -> list[float]:
     return errors
 
 
+def _peak_gb() -> float:
+    """The process's peak resident set so far (GB; Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
+
+
 def benchmark(count: int, steps: int, frames: int, root: Path, reference: bool) -> None:
     work = root / f"n{count}"
     work.mkdir(parents=True, exist_ok=True)
@@ -172,23 +179,26 @@ def benchmark(count: int, steps: int, frames: int, root: Path, reference: bool) 
     run(work / "pour.toml", work / "pour", overwrite=True)
     print(f"  N = {count}: pile settled in {time.perf_counter() - started:.0f} s (contact only)")
     settled = _final_state(work / "pour")
-    for agitated in (False, True):
-        label = "agitated" if agitated else "rest"
+    labels = ("rest", "agitated")
+    for label in labels:
         case = work / f"{label}.toml"
+        agitated = label == "agitated"
         case.write_text(coupled_case(settled, count, steps, frames, agitated), encoding="utf-8")
         started = time.perf_counter()
         run(case, work / label, overwrite=True)
         wall = time.perf_counter() - started
         first, solves, iterations = _log_figures(work / label)
-        text = (
+        print(
             f"    {label:8}: first solve {first:7.1f} s; {steps} steps in "
             f"{wall:7.1f} s = {steps / wall:6.2f} steps/s; "
-            f"{solves} solves, {iterations} GMRES iterations"
+            f"{solves} solves, {iterations} GMRES iterations; "
+            f"peak memory so far {_peak_gb():.2f} GB",
+            flush=True,
         )
-        if reference:
-            errors = force_errors(work / label)
-            text += f"; force error max {max(errors):.2%} over {len(errors)} frames"
-        print(text, flush=True)
+    # the references last: their finer meshes would set the peak memory
+    for label in labels if reference else ():
+        errors = force_errors(work / label)
+        print(f"    {label:8}: force error max {max(errors):.2%} over {len(errors)} frames")
 
 
 def main() -> None:
