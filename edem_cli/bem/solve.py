@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
-from scipy.linalg.blas import dtrmm as trmm
+from scipy.linalg.blas import dtrmm, strmm
 from scipy.sparse import csr_matrix
 
 from edem_cli.bem.backends import columns
@@ -118,9 +118,13 @@ class FactorProduct:
         self.unpermute = np.argsort(order)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
-        """A x for x (P, n)."""
+        """A x for x (P, n), in the factors' precision (float32 or float64), returned as
+        float64."""
+        trmm = strmm if self.lu.dtype == np.float32 else dtrmm
+        x = x.astype(self.lu.dtype)
         upper = trmm(1.0, self.lu, x, lower=0, diag=0)
-        return trmm(1.0, self.lu, upper, lower=1, diag=1, overwrite_b=True)[self.unpermute]
+        product = trmm(1.0, self.lu, upper, lower=1, diag=1, overwrite_b=True)
+        return product[self.unpermute].astype(np.float64)
 
 
 class OwnBlock:
@@ -128,7 +132,9 @@ class OwnBlock:
     kbar I + dkappa Nself (the preconditioner), Nself's part beyond the 3-point sums and its
     diagonal (shape_block), and Nself itself unless the backend sums every body
     (`dense = False`): then Nself z is recovered from the factors, (P L U z - kbar z) / dkappa,
-    and a group costs one P x P matrix instead of two (1.3 GB of the 64-body pile's 2.6)."""
+    for the preconditioner's smoother only. The factors are single precision, so a group
+    costs one P x P float32 matrix instead of two float64 ones (the 64-body pile: 0.65 GB
+    instead of 2.6)."""
 
     def __init__(self, mesh, kt: float, dense: bool = True):
         block, self.beyond = shape_block(mesh)
@@ -137,7 +143,10 @@ class OwnBlock:
         self.diagonal = np.diagonal(block).copy()
         system = (1.0 - kt) * block
         system[np.diag_indices_from(system)] += (kt + 1.0) / 2.0
-        self.factors = lu_factor(system, overwrite_a=True)
+        # single precision: the factors only precondition (GMRES keeps the preconditioned
+        # vectors, so their rounding does not reach the solution), at half the memory
+        self.factors = lu_factor(system.astype(np.float32), overwrite_a=True)
+        del system
         dense = dense or kt == 1.0  # dkappa = 0: Nself cannot be recovered (nor is it used)
         self.block = block if dense else None
         self.system = None if dense else FactorProduct(self.factors)
@@ -149,8 +158,8 @@ class OwnBlock:
         return (self.system(rows.T).T - (self.kt + 1.0) / 2.0 * rows) / (1.0 - self.kt)
 
     def solve(self, rows: np.ndarray) -> np.ndarray:
-        """rows (n, P) -> (kbar I + dkappa Nself)^-1 applied to each row."""
-        return lu_solve(self.factors, rows.T).T
+        """rows (n, P) -> (kbar I + dkappa Nself)^-1 applied to each row (single precision)."""
+        return lu_solve(self.factors, rows.T.astype(np.float32)).T.astype(np.float64)
 
 
 class ShapeBlocks:

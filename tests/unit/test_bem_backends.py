@@ -157,7 +157,8 @@ def test_gmres_matches_dense_solve():
 
 def test_an_own_block_from_its_factors_equals_the_dense_block():
     """OwnBlock without its dense Nself (the octree backend's) recovers Nself z from the LU
-    factors of kbar I + dkappa Nself: equal to shape_block's matrix times z."""
+    factors of kbar I + dkappa Nself: shape_block's matrix times z, to the factors' single
+    precision."""
     solver = InducedCharge(
         np.array([[9e-4, 3e-4, 3e-4]]), np.array([1e-12]), np.array([5.0]), 1.0, np.zeros(3),
         patches_per_unit_sphere=300, backend="direct",
@@ -168,7 +169,9 @@ def test_an_own_block_from_its_factors_equals_the_dense_block():
     for count in (1, 5):  # one body and several
         recovered = OwnBlock(mesh, 5.0, dense=False).product(rows[:count])
         exact = rows[:count] @ block.T
-        assert np.abs(recovered - exact).max() <= 1e-12 * np.abs(exact).max()
+        # measured 8.5e-6 and 9.4e-6: float32 rounding of kbar z + dkappa Nself z, divided
+        # by dkappa
+        assert np.abs(recovered - exact).max() <= 5e-5 * np.abs(exact).max()
 
 
 def test_a_product_from_lu_factors_equals_the_matrix_product():
