@@ -149,13 +149,14 @@ class OwnBlock:
         del system
         dense = dense or kt == 1.0  # dkappa = 0: Nself cannot be recovered (nor is it used)
         self.block = block if dense else None
-        self.system = None if dense else FactorProduct(self.factors)
+        self.factor_product = None if dense else FactorProduct(self.factors)
 
     def product(self, rows: np.ndarray) -> np.ndarray:
         """rows (n, P) @ Nself.T: Nself applied to each of n bodies' densities."""
         if self.block is not None:
             return apply_block(self.block, rows)
-        return (self.system(rows.T).T - (self.kt + 1.0) / 2.0 * rows) / (1.0 - self.kt)
+        product = self.factor_product(rows.T).T
+        return (product - (self.kt + 1.0) / 2.0 * rows) / (1.0 - self.kt)
 
     def solve(self, rows: np.ndarray) -> np.ndarray:
         """rows (n, P) -> (kbar I + dkappa Nself)^-1 applied to each row (single precision)."""

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -33,7 +32,7 @@ import h5py
 import numpy as np
 
 from edem_cli.bem.induced_charge import InducedCharge
-from edem_cli.perf.host import describe_host
+from edem_cli.perf.host import describe_host, peak_memory_gb
 from edem_cli.runner import run
 
 REFERENCE_PATCHES = 2500
@@ -166,11 +165,6 @@ def force_errors(folder: Path) -> list[float]:
     return errors
 
 
-def _peak_gb() -> float:
-    """The process's peak resident set so far (GB; Linux reports kB)."""
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
-
-
 def benchmark(count: int, steps: int, frames: int, root: Path, reference: bool) -> None:
     work = root / f"n{count}"
     work.mkdir(parents=True, exist_ok=True)
@@ -192,11 +186,12 @@ def benchmark(count: int, steps: int, frames: int, root: Path, reference: bool) 
             f"    {label:8}: first solve {first:7.1f} s; {steps} steps in "
             f"{wall:7.1f} s = {steps / wall:6.2f} steps/s; "
             f"{solves} solves, {iterations} GMRES iterations; "
-            f"peak memory so far {_peak_gb():.2f} GB",
+            f"peak memory so far {peak_memory_gb():.2f} GB",
             flush=True,
         )
-    # the references last: their finer meshes would set the peak memory
-    for label in labels if reference else ():
+    if not reference:
+        return
+    for label in labels:  # the references last: their finer meshes would set the peak memory
         errors = force_errors(work / label)
         print(f"    {label:8}: force error max {max(errors):.2%} over {len(errors)} frames")
 

@@ -28,22 +28,17 @@ from __future__ import annotations
 
 import argparse
 import os
-import resource
 import statistics
 
 import numpy as np
 
 from edem_cli.bem.induced_charge import TOLERANCE, InducedCharge
 from edem_cli.kernels.quaternion import from_euler
-from edem_cli.perf.host import describe_host
+from edem_cli.perf.host import describe_host, peak_memory_gb
 
 SIZE = np.array([1e-3, 5e-4, 5e-4])
 CASE_TOLERANCE = 1e-6
 """GMRES tolerance of cases 1-3 (case 4 takes the default)."""
-
-
-def _peak_gb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
 
 
 def _median_solves(
@@ -124,7 +119,7 @@ def case_hundred(backends: list[str], repeats: int) -> None:
         print(
             f"  2. {backend:6}: M = {patches}, cold {cold.seconds:6.2f} s "
             f"({cold.report.iterations} iterations), warm {t:6.2f} s (iterations median "
-            f"{it:g}, max {worst}); peak memory {_peak_gb():.2f} GB"
+            f"{it:g}, max {worst}); peak memory {peak_memory_gb():.2f} GB"
         )
 
 
@@ -180,7 +175,7 @@ def case_lammps(repeats: int) -> None:
             print(
                 f"  4. 64 spheres, gaps 0.1-1 R: {cold.patches.count} patches, cold "
                 f"{cold.seconds:.2f} s ({cold.report.iterations} iterations), warm {t:.2f} s "
-                f"({it:g} iterations, median of {repeats}); peak memory {_peak_gb():.2f} GB"
+                f"({it:g} iterations, median of {repeats}); peak memory {peak_memory_gb():.2f} GB"
             )
     force, reference = results["default"].force, results["reference"].force
     error = (

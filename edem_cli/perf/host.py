@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import platform
+import resource
 
 
 def processor_from_cpuinfo(text: str) -> str | None:
@@ -40,3 +41,8 @@ def describe_host() -> str:
         pass
     processor = processor or platform.processor() or "unknown processor"
     return f"{processor}, {platform.machine()}, {os.cpu_count()} cores"
+
+
+def peak_memory_gb() -> float:
+    """The process's peak resident set so far (GB; Linux reports kB)."""
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6
