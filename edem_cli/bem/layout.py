@@ -49,6 +49,8 @@ NEAR_SLOPE = 0.15
 """Growth of the patch size with the distance to the nearest other body (dimensionless)."""
 QUERY_CHUNK = 100_000
 """Centres per k-d query of near_pairs (its memory grows with the pairs of a chunk)."""
+THREADED_QUERY = 10_000
+"""A k-d query of near_pairs with this many centres or more runs on every core."""
 MAX_PATCHES_PER_BODY = 40_000
 """Refinement of one body stops here (a very close point charge could ask for more)."""
 
@@ -357,10 +359,12 @@ def near_pairs(targets: np.ndarray, centres: np.ndarray, radii: np.ndarray) -> n
     parts = [np.zeros((0, 2), dtype=np.int64)]
     # in chunks of centres: the query's lists of Python integers take about 40 bytes a pair
     for lo in range(0, centres.shape[0], QUERY_CHUNK):
+        part = slice(lo, lo + QUERY_CHUNK)
+        # threads only pay for large queries: starting them costs milliseconds a call
+        workers = -1 if centres[part].shape[0] >= THREADED_QUERY else 1
         hits = tree.query_ball_point(
-            centres[lo : lo + QUERY_CHUNK], radii[lo : lo + QUERY_CHUNK], return_sorted=True,
-            workers=-1,
-        )  # fmt: skip
+            centres[part], radii[part], return_sorted=True, workers=workers
+        )
         counts = np.fromiter(map(len, hits), dtype=np.int64, count=len(hits))
         total = int(counts.sum())
         target = np.fromiter(itertools.chain.from_iterable(hits), dtype=np.int64, count=total)
